@@ -56,6 +56,9 @@ class Config:
     bits: tuple[int, int, int, int, int] = (8, 8, 8, 8, 8)
     m_override: tuple[int, int, int, int] | None = None   # conv2..conv5
     ii: int = 15                   # edge-generation cadence, cycles per event
+    # Schedule options beyond the paper (issue 8); results are bit-exact in every mode.
+    skip_empty: bool = False       # sync convs skip vertices that do not exist (1 cycle each)
+    overlap: bool = False          # conv3/conv4/conv5 start on rows their producer finished
     clock_hz: int = 200_000_000
     tick_bits: int = 12            # bits of the tick stored in the neighbourhood matrix
     fifo_depth: int = 1024         # input event FIFO
@@ -75,8 +78,8 @@ class Config:
             errs.append("sensor coordinates are 12-bit on the input stream (max 4095)")
         if not (3 <= self.tick_bits <= 16):
             errs.append(f"tick_bits must be in 3..16, got {self.tick_bits}")
-        if self.ii < 1:
-            errs.append(f"ii must be >= 1, got {self.ii}")
+        if not 2 <= self.ii <= 255:
+            errs.append(f"ii must be in 2..255 cycles/event, got {self.ii}")
         if self.fifo_depth < 2 or self.fifo_depth & (self.fifo_depth - 1):
             errs.append(f"fifo_depth must be a power of two >= 2, got {self.fifo_depth}")
         if self.m_override is not None:
@@ -192,6 +195,9 @@ class Config:
                 ("sensor", f"{self.sensor_w} x {self.sensor_h}"),
                 ("bits per layer", "-".join(map(str, self.bits))),
                 ("II", f"{self.ii} cycles/event = {self.events_per_second / 1e6:.2f} M events/s"),
+                ("schedule", ", ".join(n for n, on in (("skip empty vertices", self.skip_empty),
+                                                       ("row overlap", self.overlap)) if on)
+                 or "dense sweeps, one layer after the other (paper)"),
                 ("clock", f"{self.clock_hz / 1e6:g} MHz"),
                 ("tick", f"{float(self.tick_us):g} us"),
                 ("neighbourhood matrix", f"{self.beta ** 2} x {self.nm_width} bit"),
@@ -260,17 +266,30 @@ PRESETS["tiny-64"] = Config(name="tiny-64", dims=(16, 8, 8, 16, 16), beta=64,
                             fifo_depth=32)
 
 _CUSTOM = re.compile(r"^(?P<v>[sbl])-(?P<beta>\d+)-(?P<tw>\d+)ms(-(?P<bits>[678])bit)?(-m(?P<m>\d+))?$")
+# Schedule suffixes, accepted after any configuration name: -ii<N>, -skip, -overlap.
+_SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<overlap>overlap))$")
 
 
 def get_config(name: str) -> Config:
-    """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way."""
-    if name in PRESETS:
-        return PRESETS[name]
-    mt = _CUSTOM.match(name)
-    if not mt:
-        raise KeyError(f"unknown configuration {name!r}; presets: {', '.join(PRESETS)}")
-    return _preset(mt["v"], int(mt["beta"]), int(mt["tw"]), int(mt["bits"] or 8),
-                   int(mt["m"]) if mt["m"] else None)
+    """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way,
+    either followed by schedule suffixes `-ii<N>`, `-skip`, `-overlap` (e.g. `tiny-32-ii4`,
+    `b-128-100ms-skip-overlap`)."""
+    base, sched = name, {}
+    while (mt := _SCHED_SUFFIX.search(base)) and base not in PRESETS:
+        if mt["ii"]:
+            sched.setdefault("ii", int(mt["ii"]))
+        else:
+            sched.setdefault("skip_empty" if mt["skip"] else "overlap", True)
+        base = base[:mt.start()]
+    if base in PRESETS:
+        cfg = PRESETS[base]
+    else:
+        mt = _CUSTOM.match(base)
+        if not mt:
+            raise KeyError(f"unknown configuration {name!r}; presets: {', '.join(PRESETS)}")
+        cfg = _preset(mt["v"], int(mt["beta"]), int(mt["tw"]), int(mt["bits"] or 8),
+                      int(mt["m"]) if mt["m"] else None)
+    return cfg.replace(name=name, **sched) if sched else cfg
 
 
 def format_table(rows: list[dict]) -> str:

@@ -96,3 +96,15 @@ def test_config_show_cli(capsys):
     out = capsys.readouterr().out
     for text in ("781.25", "737.28", "1474.56", "feature_mem2", "ultra", "13.33 M events/s"):
         assert text in out
+
+
+def test_schedule_suffixes_follow_any_name():
+    c = get_config("s-128-100ms-m4-ii8-skip-overlap")
+    assert (c.ii, c.skip_empty, c.overlap, c.m(2)) == (8, True, True, 4)
+    t = get_config("tiny-32-ii4")
+    assert (t.ii, t.skip_empty, t.overlap, t.dims) == (4, False, False, get_config("tiny-32").dims)
+    assert get_config("b-128-100ms").ii == 15 and not get_config("b-128-100ms").skip_empty
+    with pytest.raises(ValueError, match="ii must be"):
+        get_config("tiny-32-ii1")
+    with pytest.raises(KeyError):
+        get_config("tiny-32-fast")
