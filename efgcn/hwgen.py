@@ -88,10 +88,24 @@ def weight_line(weights, bias: int) -> int:
         ((int(bias) & 0xFFFFFFFF) << (W_BITS * len(weights)))
 
 
-def weight_mem_text(lp) -> str:
+def weight_rom_text(lp, m: int) -> str:
+    """conv<l>_w.mem as u_sync_conv's ROM holds it: one line per output group g (DIM/m lines),
+    neuron g*m + i's weight line (weight_line) at [LW*i +: LW], LW = 9*K + 32. Written
+    pre-packed so the RTL only needs a plain $readmemh (yosys-slang cannot evaluate a
+    repacking loop in an initial block)."""
+    if m < 1 or lp.dim % m:
+        raise ValueError(f"m = {m} must divide the layer width {lp.dim}")
     k = lp.weight.shape[1]
-    digits = (W_BITS * k + B_BITS + 3) // 4
-    return "".join(f"{weight_line(lp.weight[o], lp.bias[o]):0{digits}x}\n" for o in range(lp.dim))
+    lw = W_BITS * k + B_BITS
+    digits = (lw * m + 3) // 4
+    lines = []
+    for g in range(lp.dim // m):
+        word = 0
+        for i in range(m):
+            o = g * m + i
+            word |= weight_line(lp.weight[o], lp.bias[o]) << (lw * i)
+        lines.append(f"{word:0{digits}x}\n")
+    return "".join(lines)
 
 
 def params_package_text(cfg: Config, qp) -> str:
@@ -140,5 +154,5 @@ def generate(cfg: Config, outdir: str | Path, params=None) -> list[Path]:
     if params is not None:
         files.append(_write(outdir / f"{PARAMS_PKG_NAME}.sv", params_package_text(cfg, params)))
         for i in range(2, 6):
-            _write(outdir / f"conv{i}_w.mem", weight_mem_text(params.layers[i - 1]))
+            _write(outdir / f"conv{i}_w.mem", weight_rom_text(params.layers[i - 1], cfg.m(i)))
     return files

@@ -219,6 +219,26 @@ def standalone_is_instance(known: dict, module: str, params: dict) -> tuple[bool
     return not diff, diff
 
 
+def rel(f, base) -> Path:
+    return Path(os.path.relpath(os.path.abspath(f), os.path.abspath(base)))
+
+
+def stage_source(f, gen_dir) -> Path:
+    """A source file as yosys (cwd = gen_dir) can read it: a path below its cwd. yowasp's
+    WASI sandbox cannot open absolute paths under some roots (/tmp, where CI's fresh clone
+    lives), and yosys-slang refuses paths with '..' there ("Not supported"), so files from
+    elsewhere (rtl/sv) are copied into gen_dir/src first."""
+    f, gen_dir = Path(os.path.abspath(f)), Path(os.path.abspath(gen_dir))
+    if gen_dir in f.parents:
+        return f.relative_to(gen_dir)
+    dst = gen_dir / "src" / f.name
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    text = f.read_bytes()
+    if not dst.exists() or dst.read_bytes() != text:
+        dst.write_bytes(text)
+    return dst.relative_to(gen_dir)
+
+
 def yosys_script(tool: dict, top: str, files: list[Path], stat: Path, params: dict,
                  keep_hierarchy: bool) -> str:
     if any(" " in str(f) for f in files):
@@ -270,13 +290,9 @@ def run_module(tool: dict, module: str, known: dict, gen: dict, work: Path, time
         for p in (stat, log):
             p.unlink(missing_ok=True)
         script = mdir / "synth.ys"
-        # Paths relative to yosys's cwd: yowasp's WASI sandbox cannot open absolute paths
-        # under some roots (/tmp, where CI's fresh clone lives), relative ones always work.
-        def rel(f):
-            return Path(os.path.relpath(os.path.abspath(f), os.path.abspath(gen["dir"])))
-        script.write_text(yosys_script(tool, module, [rel(f) for f in files], rel(stat),
-                                       params, keep))
-        cmd = tool["cmd"] + ["-q", "-l", str(rel(log)), "-s", str(rel(script))]
+        script.write_text(yosys_script(tool, module, [stage_source(f, gen["dir"]) for f in files],
+                                       rel(stat, gen["dir"]), params, keep))
+        cmd = tool["cmd"] + ["-q", "-l", str(rel(log, gen["dir"])), "-s", str(rel(script, gen["dir"]))]
         try:
             # cwd = the generated sources: $readmemh("conv<l>_w.mem") resolves there
             p = subprocess.run(cmd, cwd=gen["dir"], capture_output=True, text=True,

@@ -282,7 +282,7 @@ def test_bundle_round_trip_and_hardware_files(samples64, tmp_path):
     # hardware files for the bundle's configuration and for another m
     files, warn = X.bundle_to_hw(path, tmp_path / "hw")
     assert not warn and {f.name for f in files} == {"efgcn_cfg_pkg.sv", "efgcn_params_pkg.sv"}
-    assert len((tmp_path / "hw" / "conv2_w.mem").read_text().splitlines()) == cfg.dim(2)
+    assert len((tmp_path / "hw" / "conv2_w.mem").read_text().splitlines()) == cfg.dim(2) // cfg.m(2)
     _, warn = X.bundle_to_hw(path, tmp_path / "hw2", cfg.replace(m_override=(2, 2, 2, 2)))
     assert not warn
     _, warn = X.bundle_to_hw(path, tmp_path / "hw3", cfg.replace(beta=128))

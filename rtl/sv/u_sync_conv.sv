@@ -21,9 +21,10 @@
 // Every existing vertex (bit 4 set) of the sweep gives one record, the last vertex
 // included; empty vertices give none (their cell in the next memory stays zero).
 //
-// Weights: $readmemh(WFILE): one line per output neuron o (efgcn.hwgen.weight_line):
-// weight j at [9j +: 9] (two's complement), bias at [9K +: 32], K = IN_DIM + 3. Stored as
-// DIM/M words of M lines (one word per group), read once per cycle.
+// Weights: $readmemh(WFILE) straight into the ROM (efgcn.hwgen.weight_rom_text): DIM/M words,
+// one per output group g, neuron g*M + i's line at [LW*i +: LW], LW = 9K + 32, K = IN_DIM + 3;
+// a line holds weight j at [9j +: 9] (two's complement) and the bias at [9K +: 32]. One word
+// is read per cycle. The file is written for this M (a file for another M has other lines).
 //
 // Pipeline for an issue in cycle c (all stages share one enable, en):
 //   c    address to the feature memory        c+1  memory data: adjacency gate, input terms
@@ -114,15 +115,9 @@ module u_sync_conv #(
   end
 
   // ---- weights -------------------------------------------------------------------------------
-  logic [LW-1:0] wlines [DIM];
   (* rom_style = "block" *) logic [M*LW-1:0] wrom [NG];
 
-  initial begin
-    $readmemh(WFILE, wlines);
-    for (int gg = 0; gg < NG; gg++)
-      for (int i = 0; i < M; i++)
-        wrom[gg][LW*i +: LW] = wlines[gg*M + i];
-  end
+  initial $readmemh(WFILE, wrom);
 
   // ---- control and stage 0 (issue) -----------------------------------------------------------
   logic [1:0]    state_q, state_d;

@@ -280,12 +280,16 @@ def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
 
 
 def _instance(i: int, config: str, layer: int, m: int, seed: int) -> str:
-    from efgcn.hwgen import _packed
+    from efgcn.hwgen import _packed, weight_rom_text
     cfg, qp = golden_params(config, seed)
     lp = qp.layers[layer - 1]
     g = cfg.size(layer)
     aw, wi = 2 * (g.bit_length() - 1), 18 + cfg.bits[layer - 2] * cfg.in_dim(layer)
-    wfile = (gen_dir(config, seed) / f"conv{layer}_w.mem").resolve()
+    # the ROM file is packed for one m: write one for the m under test (hwgen's format)
+    wfile = (gen_dir(config, seed) / f"conv{layer}_w_m{m}.mem").resolve()
+    text = weight_rom_text(lp, m)
+    if not wfile.exists() or wfile.read_text() != text:
+        wfile.write_text(text)
     return f"""
   // instance {i}: {config} conv{layer}, m = {m}
   logic ch_valid_{i}, ch_first_{i}, ch_done_{i}, c_rd_{i};
