@@ -279,3 +279,22 @@ def test_instance_jobs_take_the_parameters_of_efgcn_top(tmp_path):
     assert jobs["leaf@u_l1"]["params"] == {"W": "16"} and "error" not in jobs["leaf@u_l1"]
     assert jobs["leaf@u_l2"]["params"] == {"W": "4", "S": '"ultra"', "F": '"b.mem"'}
     assert "W = W1 + 1" in jobs["leaf@u_l3"]["error"]
+
+
+def test_yowasp_reads_a_sync_conv_instance_of_the_top(work_dir):
+    """u_sync_conv as efgcn_top instantiates it (tiny-32 conv5, weight ROM from the generated
+    conv5_w.mem) goes through yosys: the case that once failed on the ROM initialisation, and
+    on sources outside yosys's cwd."""
+    gen_dir = work_dir / "gen"
+    gen = estimate_resources.efgcn_gen.generate_sources("tiny-32", gen_dir, None, 0)
+    gen["dir"] = gen_dir
+    known = estimate_resources.rtl_files.discover()
+    jobs = estimate_resources.instance_jobs(
+        known, ["u_sync_conv"], estimate_resources.package_values(gen["packages"]))
+    job = next(j for j in jobs if j["instance"] == "u_conv5")
+    assert "error" not in job and job["params"]["WFILE"] == '"conv5_w.mem"'
+    tool = estimate_resources.find_yosys("yowasp")
+    r = estimate_resources.run_module(tool, "u_sync_conv", known, gen, work_dir / "work", 600,
+                                      job["params"], False, job["key"])
+    assert r["status"] == "ok", r.get("error")
+    assert r["resources"]["dsp"] > 0 and r["resources"]["ff"] > 0
