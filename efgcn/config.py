@@ -227,7 +227,9 @@ class Config:
         return out
 
     def memory_rows(self) -> list[dict]:
-        rows = [{"memory": "neighbourhood matrix", "blocks": 1, "depth": self.beta ** 2,
+        from efgcn.nm_schedule import schedule      # banks for the cadence II (issue 8)
+        nb = schedule(self.ii).banks
+        rows = [{"memory": "neighbourhood matrix", "blocks": nb, "depth": self.beta ** 2 // nb,
                  "width": self.nm_width, "style": "block"},
                 {"memory": "input FIFO", "blocks": 1, "depth": self.fifo_depth,
                  "width": 2 * self.log2_beta + self.tick_bits + 3, "style": "block"}]

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from efgcn.config import EDGE_OFFSETS, N_SLOTS, SELF_SLOT, SYNC_LAYERS, Config
+from efgcn.nm_schedule import NO_READ, schedule as nm_schedule
 
 PKG_NAME = "efgcn_cfg_pkg"
 PARAMS_PKG_NAME = "efgcn_params_pkg"
@@ -68,7 +69,16 @@ def package_text(cfg: Config) -> str:
                   f"  parameter int FM{b}_WIDTH = {fm['width']};",
                   f'  parameter FM{b}_STYLE = "{fm["style"]}";']
     lines += [_packed_table("SLOT_DX", [dx for dx, _ in EDGE_OFFSETS], 3),
-              _packed_table("SLOT_DY", [dy for _, dy in EDGE_OFFSETS], 3),
+              _packed_table("SLOT_DY", [dy for _, dy in EDGE_OFFSETS], 3)]
+    nm = nm_schedule(cfg.ii)   # banked NM schedule of u_gg_edges (efgcn.nm_schedule)
+    lines += [f"  parameter int NM_BANKS = {nm.banks};",
+              f"  parameter int NM_BANK_A = {nm.a};",
+              f"  parameter int NM_WR_PORT = {nm.write_vp};",
+              f"  // NM_SCHED[vp*II + k]: slot read by virtual port vp = 2*bank + port at step k "
+              f"({NO_READ} = none)",
+              _packed_table("NM_SCHED", [s for row in nm.sched for s in row], 5),
+              _packed_table("NM_SLOT_VP", list(nm.slot_vp), 5),
+              _packed_table("NM_SLOT_K", list(nm.slot_k), 8),
               "endpackage",
               "/* verilator lint_on UNUSEDPARAM */",
               "`resetall", ""]

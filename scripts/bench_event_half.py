@@ -12,10 +12,11 @@ against the golden model while they run):
     `half_bench`): cycles between pool1 memory writes for a saturating input stream, and
     the latency from an isolated input beat's handshake to its pool1 write.
 The cadence must equal the configuration's II (15 for the paper's design: 13.3 M events/s
-at 200 MHz); the command exits 1 otherwise.
+at 200 MHz); the command exits 1 otherwise. --ii 15,8,4 runs every configuration at each
+cadence (suffix -ii<N>, issue 8: banked neighbourhood matrix, N_UNITS = ceil(30 / II)).
 
     scripts/bench_event_half.py [--sim verilator|icarus] [--configs tiny-32,b-128-100ms]
-                                [--out out/bench_event_half.json]
+                                [--ii 15,8,4] [--out out/bench_event_half.json]
 """
 from __future__ import annotations
 
@@ -35,19 +36,26 @@ def main(argv=None) -> int:
     ap.add_argument("--sim", default="verilator", choices=("verilator", "icarus"))
     ap.add_argument("--configs", default="tiny-32,b-128-100ms",
                     help="presets (or test_u_async_conv VARIANTS names)")
+    ap.add_argument("--ii", default="",
+                    help="cadences to run each configuration at, e.g. 15,8,4 (default: its own)")
     ap.add_argument("--out", default=str(ROOT / "out" / "bench_event_half.json"))
     a = ap.parse_args(argv)
 
     import test_u_async_conv as tc
     import test_u_generate_graph as tg
     import test_u_maxpool as tp
+    from efgcn.nm_schedule import schedule
 
     tmp = ROOT / "sim_build" / "bench"
     tmp.mkdir(parents=True, exist_ok=True)
     results = {"sim": a.sim, "clock_mhz": 200, "configs": []}
-    for name in [c for c in a.configs.split(",") if c]:
+    names = [c for c in a.configs.split(",") if c]
+    if a.ii:
+        names = [n if int(ii) == tc.variant(n)[0].ii else f"{n}-ii{int(ii)}"
+                 for n in names for ii in a.ii.split(",") if ii]
+    for name in names:
         cfg, _, _ = tc.variant(name)
-        row = {"config": name, "II": cfg.ii}
+        row = {"config": name, "II": cfg.ii, "nm_banks": schedule(cfg.ii).banks}
         f = tmp / f"gg-{name}.json"
         f.unlink(missing_ok=True)
         args = tg.sim_args(cfg.name)
@@ -72,15 +80,16 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"\nevent half ({a.sim}; cycle counts; M events/s at 200 MHz)")
-    print(f"{'config':<14} {'II':>3} | {'gg cyc/ev':>9} {'lat':>4} {'lat.start':>9} | "
-          f"{'conv1 cyc/ev':>12} {'lat':>4} | {'chain cyc/ev':>12} {'beat->pool1 write':>17} "
-          f"{'Mev/s':>6}")
+    print(f"{'config':<19} {'II':>3} {'NB':>2} | {'gg cyc/ev':>9} {'lat':>4} {'lat.start':>9} | "
+          f"{'units':>5} {'conv1 cyc/ev':>12} {'lat':>4} | {'chain cyc/ev':>12} "
+          f"{'beat->pool1 write':>17} {'Mev/s':>6}")
     bad = []
     for r in results["configs"]:
         g, c, h = r["u_generate_graph"], r["u_async_conv"], r["event_half"]
-        print(f"{r['config']:<14} {r['II']:>3} | {g['cycles_per_event']:>9.2f} "
+        print(f"{r['config']:<19} {r['II']:>3} {r['nm_banks']:>2} | "
+              f"{g['cycles_per_event']:>9.2f} "
               f"{g['latency_cycles']:>4} {g['latency_cycles_segment_start']:>9} | "
-              f"{c['cycles_per_event']:>12.2f} {c['latency_cycles']:>4} | "
+              f"{c['n_units']:>5} {c['cycles_per_event']:>12.2f} {c['latency_cycles']:>4} | "
               f"{h['cycles_per_event']:>12.2f} {h['latency_beat_to_pool1_write']:>17} "
               f"{h['events_per_s_at_200MHz'] / 1e6:>6.2f}")
         if g["cycles_per_event"] != r["II"] or h["cycles_per_event"] != r["II"]:

@@ -7,31 +7,41 @@
 // honoured and nothing is dropped: a token is only issued when the output FIFO is sure to
 // have room for it (credit = free words minus tokens in flight).
 //
-// NM: BETA^2 words {tick mod 2^TICK_BITS, p, occupied} at address y*BETA + x, in an inferred
-// true dual-port RAM (u_gg_nm_ram), read latency 1.
+// NM: BETA^2 words {tick mod 2^TICK_BITS, p, occupied}, split into NB = NM_BANKS banks (a
+// power of two): cell (x, y) is in bank (x + A*y) mod NB (A = NM_BANK_A) at address
+// {y, x >> log2(NB)} of that bank; each bank an inferred true dual-port RAM (u_gg_nm_ram,
+// read latency 1). NB, A and the schedule come from efgcn.nm_schedule via efgcn_cfg_pkg.
 //
-// Schedule of one EVENT (II cycles, k = 0 .. II-1; the paper's II = 15):
-//   port A reads slot k for k < II-1 and at k = II-1 writes the event's own cell;
-//   port B reads slot (II-1) + k.
-// So with II = 15: A reads slots 0..13 then writes, B reads slots 14..28 (slot 14, the own
-// pixel, at k = 0: before the write). Read data come back at k+1 and are turned into slot
-// records in the E stage (one cycle behind the issue stage); the token is complete in the E
-// stage of k = II-1 and pushed into the output FIFO then, while the next event (taken from
-// the input FIFO in the cycle of the write) already issues its first reads: II cycles per
-// event, sustained. The next event's reads come after the write, so a duplicate at the same
-// pixel sees its predecessor (slot 14, dt 0). Neighbours outside [0, BETA)^2 are absent (no
-// read, record 0): clipping, no toroidal wrap.
-// A cadence below 15 needs more than two NM accesses per cycle, i.e. a banked NM: e.g. II = 8
-// with the matrix split into two banks by (y mod 2) (the 29 cells of an event split 15/14
-// between row parities, each bank dual-ported: 4 accesses per cycle, 8 cycles for 29 reads +
-// 1 write), II = 4 with 4 banks by (x mod 2, y mod 2) and 8 ports. The schedule below is
-// written per port (slot = port base + k) so that only the port count, the bank select of
-// each address and the write slot change then; the elaboration check rejects 2*II - 1 < 29.
+// Schedule of one EVENT at (x0, y0) (II cycles, k = 0 .. II-1): the neighbour of slot s,
+// offset (dx, dy), lies in physical bank (c_s + r) mod NB, with the slot's fixed virtual bank
+// c_s = (dx + A*dy) mod NB and the event's rotation r = (x0 + A*y0) mod NB. So the schedule is
+// static per virtual port vp = 2*c + p: at step k it reads slot NM_SCHED[vp*II + k] (or
+// nothing); a rotation crossbar maps virtual bank c onto physical bank (c + r) mod NB, and
+// the read data are rotated back in the E stage with the registered r. Virtual port
+// NM_WR_PORT (bank 0) writes the event's own cell {tick, p, 1} at k = II-1 (it reads nothing
+// then); the own-cell read (slot 14) comes earlier. Every virtual bank needs at most 2*II
+// accesses per event (its reads, plus the write in bank 0):
+//   NB = 1            : 29 reads + 1 write            -> II >= 15 (the paper; port 0 reads
+//                       slots 0..13 then writes, port 1 reads slots 14..28, slot 14 at k = 0)
+//   NB = 2,  A = 1    : banks {14 incl. write, 16}    -> II >= 8
+//   NB = 4,  A = 1    : banks {8, 8, 6, 8}            -> II >= 4
+//   NB = 8,  A = 3    : at most 4 per bank            -> II >= 2
+// (A (x mod 2, y mod 2) banking does not reach II = 4: its (0,0) bank gets 9 reads + the
+// write.) Read data come back at k+1 and are turned into slot records in the E stage (one
+// cycle behind the issue stage; slot s is evaluated by its fixed virtual port NM_SLOT_VP[s] at
+// step NM_SLOT_K[s]); the token is complete in the E stage of k = II-1 and pushed into the
+// output FIFO then, while the next event (taken from the input FIFO in the cycle of the
+// write) already issues its first reads: II cycles per event, sustained. The next event's
+// reads come after the write, so a duplicate at the same pixel sees its predecessor (slot 14,
+// dt 0). Within one cycle the ports of a bank touch distinct cells (distinct slots, and the
+// write is to the own cell, whose read came earlier). Neighbours outside [0, BETA)^2 are
+// absent (no read, record 0): clipping, no toroidal wrap.
 //
 // CLOSE: issued in one cycle. RESET: issued in one cycle (its token is pushed right away),
-// then the NM is cleared, both ports writing zeros, BETA^2/2 cycles, before the next token is
-// taken (the input FIFO and through it the input are back-pressured meanwhile): no event
-// sees stale data. rst_i starts the same clear (block RAM contents survive a reset).
+// then the NM is cleared, every port of every bank writing zeros, BETA^2/(2*NB) cycles,
+// before the next token is taken (the input FIFO and through it the input are back-pressured
+// meanwhile): no event sees stale data. rst_i starts the same clear (block RAM contents
+// survive a reset).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -67,17 +77,19 @@ module u_gg_edges
   localparam int BW   = BETA_W;
   localparam int TB   = TICK_BITS;
   localparam int NS   = N_SLOTS;
-  localparam int AW   = 2 * BW;                 // NM address {y, x}
+  localparam int NB   = NM_BANKS;
+  localparam int LNB  = $clog2(NB);
+  localparam int RW   = (NB > 1) ? LNB : 1;     // rotation width
+  localparam int NVP  = 2 * NB;                 // (virtual) ports: 2 per bank
+  localparam int AW   = 2 * BW;                 // NM cell {y, x}
+  localparam int BAW  = AW - LNB;               // address inside a bank {y, x >> log2(NB)}
   localparam int NMW  = TB + 2;                 // {tick, p, occupied}
-  localparam int NA   = II - 1;                 // port A reads per event (then the write)
   localparam int KW   = $clog2(II);
-  localparam int SW   = $clog2(2 * II);         // slot numbers up to 2*II - 2
-  localparam int CLW  = AW - 1;                 // clear counter: BETA^2/2 cycles
+  localparam int CLW  = BAW - 1;                // clear counter: BETA^2/(2*NB) cycles
   localparam int OUT_DEPTH = 8;
   localparam int OCW  = $clog2(OUT_DEPTH) + 1;
   localparam int TOKW = 2 + 2 * BW + TB + 1;
   localparam int OUTW = TOKW + 4 * NS;
-  localparam int NPORT = 2;
 
   localparam logic [1:0] TOK_EVENT = 2'd0, TOK_RESET = 2'd2;
 
@@ -101,15 +113,22 @@ module u_gg_edges
   localparam logic [2*N_SLOTS-1:0] MAX_DT = max_dt_table(N_SLOTS);
 
   initial begin
-    if (2 * II - 1 < NS)
-      $fatal(1, "u_gg_edges: II = %0d < 15 needs a banked neighbourhood matrix (instance %m)",
-             II);
+    if (II < 2)
+      $fatal(1, "u_gg_edges: II = %0d, needs >= 2 (instance %m)", II);
+    if (NB < 1 || (NB & (NB - 1)) != 0 || LNB >= BW)
+      $fatal(1, "u_gg_edges: NM_BANKS = %0d must be a power of two below BETA (instance %m)",
+             NB);
+    if (NM_SCHED_W != 5 || NM_SLOT_VP_W != 5 || NM_SLOT_K_W != 8 ||
+        $bits(NM_SCHED) != 5 * NVP * II || $bits(NM_SLOT_VP) != 5 * NS ||
+        $bits(NM_SLOT_K) != 8 * NS || NM_WR_PORT < 0 || NM_WR_PORT > 1)
+      $fatal(1, "u_gg_edges: NM schedule tables do not match II = %0d, NB = %0d (instance %m)",
+             II, NB);
     if (SLOT_DX_W != 3 || SLOT_DY_W != 3)
       $fatal(1, "u_gg_edges: slot offset tables must be 3 bits per entry (instance %m)");
   end
 
   // ---- issue stage (R): the current token and its NM accesses -----------------------------
-  logic              busy_q, last_issue, can_pop, pop, credit_ok, cur_event;
+  logic              busy_q, last_issue, can_pop, pop, credit_ok, cur_event, own_we;
   logic [KW-1:0]     k_q;
   logic [1:0]        cur_kind_q;
   logic [BW-1:0]     cur_x_q, cur_y_q;
@@ -120,66 +139,82 @@ module u_gg_edges
   logic [1:0]        inflight_q;              // issued tokens not yet in the output FIFO
   logic [OCW-1:0]    out_count;
   logic              push, out_s_ready;
+  logic [RW-1:0]     rot;                     // r = (x0 + A*y0) mod NB
 
   assign cur_event  = (cur_kind_q == TOK_EVENT);
   assign last_issue = busy_q && (!cur_event || k_q == KW'(II - 1));
+  assign own_we     = busy_q && cur_event && (k_q == KW'(II - 1));
   assign clr_last   = clr_busy_q && (clr_cnt_q == {CLW{1'b1}});
   assign credit_ok  = (32'(out_count) + 32'(inflight_q)) < 32'(OUT_DEPTH);
   assign can_pop    = credit_ok && (!busy_q || last_issue) && (!clr_busy_q || clr_last);
   assign in_ready_o = can_pop;
   assign pop        = in_valid_i && can_pop;
   assign clearing_o = clr_busy_q;
+  assign rot        = (NB > 1) ? RW'(32'(cur_x_q) + 32'(NM_BANK_A) * 32'(cur_y_q)) : '0;
 
-  // Per-port schedule: slot = base + k; port 0 (A) reads while k < NA, port 1 (B) always.
-  logic [NPORT-1:0]          rd, inr;
-  logic [NPORT-1:0][SW-1:0]  slot;
-  logic [NPORT-1:0][AW-1:0]  nbr_addr;
+  // Virtual ports (2 per virtual bank): slot NM_SCHED[vp*II + k] at step k.
+  logic [NVP-1:0]            v_rd, v_inr, v_en, v_we;
+  logic [NVP-1:0][BAW-1:0]   v_addr;
+  logic [NMW-1:0]            own_wdata;
+
+  assign own_wdata = {cur_tick_q, cur_p_q, 1'b1};
 
   // (One generate block per port: Icarus re-runs an always_comb whose temporaries change
   // during its own evaluation, so no variable is shared between ports.)
-  for (genvar gp = 0; gp < NPORT; gp++) begin : g_issue
-    logic [SW-1:0] s, s_tab;
+  for (genvar gv = 0; gv < NVP; gv++) begin : g_issue
+    logic [4:0]    s, s_tab;
     logic [BW:0]   nx, ny;
-    assign s     = (gp == 0) ? SW'(k_q) : SW'(k_q) + SW'(NA);
+    assign s     = NM_SCHED[5 * (gv * II + int'(k_q)) +: 5];
     assign s_tab = (32'(s) < NS) ? s : '0;                 // keep the table index in range
     assign nx    = {1'b0, cur_x_q} + {{(BW-2){SLOT_DX[3*s_tab+2]}}, SLOT_DX[3*s_tab +: 3]};
     assign ny    = {1'b0, cur_y_q} + {{(BW-2){SLOT_DY[3*s_tab+2]}}, SLOT_DY[3*s_tab +: 3]};
-    assign slot[gp]     = s;
-    assign rd[gp]       = busy_q && cur_event && (32'(s) < NS) && ((gp != 0) || 32'(k_q) < NA);
-    assign inr[gp]      = !nx[BW] && !ny[BW];              // 0 <= x+dx < BETA (and y)
-    assign nbr_addr[gp] = {ny[BW-1:0], nx[BW-1:0]};
+    assign v_rd[gv]   = busy_q && cur_event && (32'(s) < NS);
+    assign v_inr[gv]  = !nx[BW] && !ny[BW];                // 0 <= x+dx < BETA (and y)
+    assign v_we[gv]   = (gv == NM_WR_PORT) && own_we;
+    assign v_en[gv]   = v_we[gv] || (v_rd[gv] && v_inr[gv]);
+    assign v_addr[gv] = v_we[gv] ? {cur_y_q, cur_x_q[BW-1:LNB]} : {ny[BW-1:0], nx[BW-1:LNB]};
   end
 
-  // NM ports
-  logic             a_en, a_we, b_en, b_we, own_we;
-  logic [AW-1:0]    a_addr, b_addr;
-  logic [NMW-1:0]   a_wdata, b_wdata, a_rdata, b_rdata;
+  // Physical ports: port p of bank b serves virtual port 2*((b - r) mod NB) + p; the clear
+  // writes zeros through every port (port p: the half {p, clr_cnt} of its bank).
+  logic [NVP-1:0]            p_en, p_we;
+  logic [NVP-1:0][BAW-1:0]   p_addr;
+  logic [NVP-1:0][NMW-1:0]   p_wdata, p_rdata;
 
-  always_comb begin
-    own_we  = busy_q && cur_event && (k_q == KW'(II - 1));
-    a_we    = clr_busy_q || own_we;
-    a_en    = a_we || (rd[0] && inr[0]);
-    a_addr  = clr_busy_q ? {1'b0, clr_cnt_q} : own_we ? {cur_y_q, cur_x_q} : nbr_addr[0];
-    a_wdata = clr_busy_q ? '0 : {cur_tick_q, cur_p_q, 1'b1};
-    b_we    = clr_busy_q;
-    b_en    = b_we || (rd[1] && inr[1]);
-    b_addr  = clr_busy_q ? {1'b1, clr_cnt_q} : nbr_addr[1];
-    b_wdata = '0;
+  for (genvar gq = 0; gq < NVP; gq++) begin : g_port
+    logic [RW-1:0] vc;
+    int            vp;
+    assign vc = (NB > 1) ? RW'(gq / 2) - rot : '0;
+    assign vp = 2 * int'(vc) + (gq % 2);
+    assign p_en[gq]    = clr_busy_q || v_en[vp];
+    assign p_we[gq]    = clr_busy_q || v_we[vp];
+    assign p_addr[gq]  = clr_busy_q ? {1'((gq % 2) != 0), clr_cnt_q} : v_addr[vp];
+    assign p_wdata[gq] = clr_busy_q ? '0 : own_wdata;
   end
 
-  u_gg_nm_ram #(.WIDTH(NMW), .AW(AW)) u_nm (
-    .clk_i     (clk_i),
-    .a_en_i    (a_en),
-    .a_we_i    (a_we),
-    .a_addr_i  (a_addr),
-    .a_wdata_i (a_wdata),
-    .a_rdata_o (a_rdata),
-    .b_en_i    (b_en),
-    .b_we_i    (b_we),
-    .b_addr_i  (b_addr),
-    .b_wdata_i (b_wdata),
-    .b_rdata_o (b_rdata)
-  );
+  for (genvar gb = 0; gb < NB; gb++) begin : g_bank
+    u_gg_nm_ram #(.WIDTH(NMW), .AW(BAW)) u_nm (
+      .clk_i     (clk_i),
+      .a_en_i    (p_en[2*gb]),
+      .a_we_i    (p_we[2*gb]),
+      .a_addr_i  (p_addr[2*gb]),
+      .a_wdata_i (p_wdata[2*gb]),
+      .a_rdata_o (p_rdata[2*gb]),
+      .b_en_i    (p_en[2*gb+1]),
+      .b_we_i    (p_we[2*gb+1]),
+      .b_addr_i  (p_addr[2*gb+1]),
+      .b_wdata_i (p_wdata[2*gb+1]),
+      .b_rdata_o (p_rdata[2*gb+1])
+    );
+`ifndef SYNTHESIS
+    // the schedule never lets the two ports of a bank touch one cell with a write
+    always @(posedge clk_i) begin
+      if (!rst_i && p_en[2*gb] && p_en[2*gb+1] && (p_we[2*gb] || p_we[2*gb+1]))
+        assert (p_addr[2*gb] != p_addr[2*gb+1])
+          else $error("u_gg_edges: port collision in NM bank %0d", gb);
+    end
+`endif
+  end
 
   always_ff @(posedge clk_i) begin
     if (pop) begin
@@ -219,22 +254,21 @@ module u_gg_edges
   end
 
   // ---- evaluation stage (E): read data -> slot records, token complete -> output FIFO ------
-  logic                      e_last_q;
-  logic [NPORT-1:0]          e_rd_q, e_inr_q;
-  logic [NPORT-1:0][SW-1:0]  e_slot_q;
+  logic                      e_last_q, e_act_q;
+  logic [KW-1:0]             e_k_q;
+  logic [RW-1:0]             e_rot_q;
+  logic [NVP-1:0]            e_inr_q;
   logic [1:0]                e_kind_q;
   logic [BW-1:0]             e_x_q, e_y_q;
   logic [TB-1:0]             e_tick_q;
   logic                      e_p_q;
   logic [4*NS-1:0]           rec_q, rec_d;
-  logic [NPORT-1:0][NMW-1:0] rdata;
-
-  assign rdata = {b_rdata, a_rdata};
 
   always_ff @(posedge clk_i) begin
-    e_rd_q   <= rd;
-    e_inr_q  <= inr;
-    e_slot_q <= slot;
+    e_act_q  <= busy_q && cur_event;
+    e_k_q    <= k_q;
+    e_rot_q  <= rot;
+    e_inr_q  <= v_inr;
     e_kind_q <= cur_kind_q;
     e_x_q    <= cur_x_q;
     e_y_q    <= cur_y_q;
@@ -248,31 +282,35 @@ module u_gg_edges
     else       e_last_q <= last_issue;
   end
 
-  // Slot record {pol, dt[1:0], connected}: connected iff the stored cell is occupied and
-  // dtm = (tick - t_stored) mod 2^TB <= the slot's largest dt (dtm <= 3, dx^2+dy^2+dtm^2 <= 9).
-  logic [NPORT-1:0][3:0]     port_rec;
-  logic [NPORT-1:0][SW-1:0]  port_slot;
+  // Per virtual port: the word it read (rotated back from bank (c + r) mod NB), its age
+  // dtm = (tick - t_stored) mod 2^TB and whether the cell is in range and occupied.
+  logic [NVP-1:0][TB-1:0]    v_dtm;
+  logic [NVP-1:0]            v_occ, v_pol;
 
-  for (genvar gp = 0; gp < NPORT; gp++) begin : g_eval
-    logic [TB-1:0]  dtm;
-    logic [SW-1:0]  s;
+  for (genvar gv = 0; gv < NVP; gv++) begin : g_eval
+    logic [RW-1:0]  pc;
+    int             pq;
     logic [NMW-1:0] w;
-    logic           conn;
-    assign w    = rdata[gp];
-    assign s    = (32'(e_slot_q[gp]) < NS) ? e_slot_q[gp] : '0;
-    assign dtm  = e_tick_q - w[NMW-1:2];
-    assign conn = e_inr_q[gp] && w[0] && (dtm <= TB'(MAX_DT[2*s +: 2]));
-    assign port_slot[gp] = s;
-    assign port_rec[gp]  = conn ? {w[1], dtm[1:0], 1'b1} : 4'd0;
+    assign pc = (NB > 1) ? RW'(gv / 2) + e_rot_q : '0;
+    assign pq = 2 * int'(pc) + (gv % 2);
+    assign w  = p_rdata[pq];
+    assign v_dtm[gv] = e_tick_q - w[NMW-1:2];
+    assign v_occ[gv] = e_inr_q[gv] && w[0];
+    assign v_pol[gv] = w[1];
   end
 
-  // Each slot register takes the record of the port that evaluates it this cycle (every
-  // slot is written once per event, clipped ones with 0), else keeps its value.
+  // Slot record {pol, dt[1:0], connected}: connected iff the stored cell is occupied and
+  // dtm <= the slot's largest dt (dtm <= 3, dx^2+dy^2+dtm^2 <= 9). Slot s is evaluated by its
+  // virtual port NM_SLOT_VP[s] in the E stage of step NM_SLOT_K[s] (every slot once per
+  // event, clipped ones with 0); otherwise its register keeps its value.
   for (genvar gs = 0; gs < NS; gs++) begin : g_rec
-    logic hit0, hit1;
-    assign hit0 = e_rd_q[0] && (port_slot[0] == SW'(gs));
-    assign hit1 = e_rd_q[1] && (port_slot[1] == SW'(gs));
-    assign rec_d[4*gs +: 4] = hit0 ? port_rec[0] : hit1 ? port_rec[1] : rec_q[4*gs +: 4];
+    localparam int VP = int'(NM_SLOT_VP[5*gs +: 5]);
+    localparam int KS = int'(NM_SLOT_K[8*gs +: 8]);
+    logic hit, conn;
+    assign hit  = e_act_q && (32'(e_k_q) == KS);
+    assign conn = v_occ[VP] && (v_dtm[VP] <= TB'(MAX_DT[2*gs +: 2]));
+    assign rec_d[4*gs +: 4] = !hit ? rec_q[4*gs +: 4] :
+                              conn ? {v_pol[VP], v_dtm[VP][1:0], 1'b1} : 4'd0;
   end
 
   // Output FIFO: {kind, x, y, tick, p, slots}; non-EVENT fields 0.

@@ -843,6 +843,16 @@ def test_efgcn_top_tiny(config):
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
 
 
+@pytest.mark.parametrize("config", ["tiny-32-ii4"])
+def test_efgcn_top_cadence(config):
+    """A faster edge-generation cadence (issue 8, suffix -ii<N>: banked NM, more conv1
+    units): the full pipeline, back-to-back input and reliability checks, every beat
+    bit-exact with golden (the cadence must not change any result)."""
+    run_top(config, "verilator", ["registers", "full_pipeline", "continuous", "input_burst",
+                                  "reset_mid_stream"],
+            env={"EFGCN_TOP_WINDOWS": "2"})
+
+
 @pytest.mark.parametrize("config,stim", [("s-128-100ms", "random"), ("b-128-100ms", "sample"),
                                          ("l-128-100ms", "random"), ("s-256-50ms", "sample")])
 def test_efgcn_top_preset(config, stim):

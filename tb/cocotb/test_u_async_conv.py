@@ -57,9 +57,12 @@ VARIANTS = {
     "tiny-64-6bit": ("tiny-64-6bit", "seed:7", {}),
     "s-128-100ms-6bit": ("s-128-100ms-6bit", "seed:8", {}),     # a paper configuration
     "b-128-100ms": ("b-128-100ms", "seed:9", {}),
+    "tiny-32-ii8": ("tiny-32-ii8", "seed:10", {}),              # II = 8: 4 units x 8 steps
+    "tiny-32-ii4": ("tiny-32-ii4", "seed:11", {}),              # II = 4: 8 units x 4 steps
 }
 DEFAULT = "tiny-32-wide"
-DEFAULT_SUITE = ["tiny-32-wide", "tiny-64-6bit-sat", "tiny-32-u30"]
+DEFAULT_SUITE = ["tiny-32-wide", "tiny-64-6bit-sat", "tiny-32-u30", "tiny-32-ii8",
+                 "tiny-32-ii4"]
 EXTRA_SUITE = ["tiny-32", "tiny-32-u3", "tiny-32-u1", "tiny-32-sat", "tiny-64-6bit",
                "s-128-100ms-6bit"]
 
@@ -321,6 +324,9 @@ async def conv_max_rate(dut):
     assert r["latency_cycles"] == tb.steps + 6, r
     if tb.steps <= tb.cfg.ii:
         assert r["cycles_per_event"] <= tb.cfg.ii
+    if "N_UNITS" not in VARIANTS.get(tb.name, ("", "", {}))[2]:
+        # the default N_UNITS = ceil(30 / II) keeps up with the configured cadence
+        assert tb.n_units == -(-(N_SLOTS + 1) // tb.cfg.ii) and tb.steps <= tb.cfg.ii, r
 
 
 @cocotb.test

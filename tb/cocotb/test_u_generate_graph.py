@@ -259,6 +259,12 @@ def random_words(cfg, rng: random.Random, n: int, *, p_adv=0.04, p_reset=0.01, p
     return s.words
 
 
+def nm_clear_cycles(cfg) -> int:
+    """Cycles of the NM clear (every port of the NM_BANKS banks writes zeros)."""
+    from efgcn.nm_schedule import schedule
+    return cfg.beta ** 2 // (2 * schedule(cfg.ii).banks)
+
+
 def n_random(cfg) -> int:
     return 300 if cfg.beta <= 64 else 200
 
@@ -428,7 +434,7 @@ async def rst_mid_stream(dut):
         tb.sb.expect(e)
     tb.set_sink("random")
     await tb.drv.send_beats(words)
-    await ClockCycles(tb.clk, cfg.beta ** 2 // 2 + 40 * cfg.ii)  # power-up clear, then 40 events
+    await ClockCycles(tb.clk, nm_clear_cycles(cfg) + 40 * cfg.ii)  # power-up clear, 40 events
     n_out = tb.sb.compared
     assert 0 < n_out < len(exp), f"{n_out} of {len(exp)} tokens out before rst_i"
     tb.drv.abort()
@@ -633,9 +639,9 @@ SOURCES = ["efgcn_fifo.sv", "u_gg_nm_ram.sv", "u_gg_normalise.sv", "u_gg_edges.s
            "u_generate_graph.sv"]
 # cocotb test selections (COCOTB_TEST_FILTER regexes on the test names)
 SLOW_ONLY = ["huge_gap", "bench"]
-QUICK = ["random_stream/src=random/sink=random", "borders", "dt_sweep", "max_rate_burst",
+QUICK = ["random_stream/src=random/sink=random", "borders_corners", "dt_sweep", "max_rate_burst",
          "cadence", "reset_mid_stream", "ts_wrap", "big_gaps"]
-ICARUS = ["random_stream/src=random/sink=random", "borders", "reset_mid_stream",
+ICARUS = ["random_stream/src=random/sink=random", "borders_corners", "reset_mid_stream",
           "refusals", "dt_sweep", "big_gaps"]
 
 
@@ -658,7 +664,12 @@ CASES = [
     ("verilator", "tiny-32", None),
     ("verilator", "tiny-64", None),
     ("verilator", "b-128-100ms", QUICK),
+    # faster cadences (issue 8): a banked NM, 2 (II = 8) and 4 (II = 4) banks
+    ("verilator", "tiny-32-ii8", QUICK),
+    ("verilator", "tiny-32-ii4", None),
     pytest.param("icarus", "tiny-32", ICARUS, marks=pytest.mark.icarus, id="icarus-tiny-32"),
+    pytest.param("icarus", "tiny-32-ii4", ICARUS, marks=pytest.mark.icarus,
+                 id="icarus-tiny-32-ii4"),
 ]
 
 

@@ -533,12 +533,17 @@ def test_u_maxpool(sim, config):
     run("u_maxpool", test_module="test_u_maxpool", sim=sim, **sim_args(config))
 
 
-@pytest.mark.parametrize("sim", ["verilator", pytest.param(
-    "icarus", marks=[pytest.mark.icarus, pytest.mark.slow])])   # Icarus: ~3 min, slow suite
-def test_event_half(sim):
+@pytest.mark.parametrize("sim,config", [
+    ("verilator", "tiny-32"),
+    ("verilator", "tiny-32-ii8"),     # issue 8: banked NM, 4 conv1 units, 8 cycles/event
+    ("verilator", "tiny-32-ii4"),     # 4 NM banks, 8 conv1 units, pool1 at 1 event / 4 cycles
+    pytest.param("icarus", "tiny-32", marks=[pytest.mark.icarus, pytest.mark.slow]),
+    pytest.param("icarus", "tiny-32-ii4", marks=[pytest.mark.icarus, pytest.mark.slow]),
+])   # Icarus: ~3 min each, slow suite
+def test_event_half(sim, config):
     from efgcn_tb.runner import run
     run("tb_event_half", test_module="test_u_maxpool", sim=sim,
-        **sim_args("tiny-32", toplevel="tb_event_half"))
+        **sim_args(config, toplevel="tb_event_half"))
 
 
 @pytest.mark.slow
