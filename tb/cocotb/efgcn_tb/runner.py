@@ -80,6 +80,15 @@ def _tag(parameters: dict, config: str | None, waves: bool) -> str:
     return tag + ("-waves" if waves else "")
 
 
+def _exact_filter(testcase: str | None) -> str | None:
+    """COCOTB_TEST_FILTER for a comma list of test names, matched whole: cocotb_tools'
+    own `testcase=` matches name suffixes, so "bench" would also run "latency_bench"."""
+    if not testcase:
+        return None
+    names = [n.strip() for n in testcase.split(",") if n.strip()]
+    return r"\.(" + "|".join(re.escape(n) for n in names) + ")$"
+
+
 def run(module: str, sources: list, test_module: str, sim: str = "verilator",
         parameters: dict | None = None, extra_env: dict | None = None, waves: bool = False,
         build_dir=None, includes=None, *, config: str | None = None,
@@ -128,7 +137,7 @@ def run(module: str, sources: list, test_module: str, sim: str = "verilator",
                      timescale=TIMESCALE, waves=waves)
         runner.test(test_module=test_module, hdl_toplevel=toplevel, build_dir=build_dir,
                     test_dir=build_dir, results_xml=str(results), extra_env=env, waves=waves,
-                    timescale=TIMESCALE, seed=seed, testcase=testcase)
+                    timescale=TIMESCALE, seed=seed, test_filter=_exact_filter(testcase))
     except SystemExit as e:  # cocotb_tools exits on a simulator crash and, under pytest, on fails
         exit_code = e.code
         if not results.is_file():
