@@ -13,6 +13,13 @@
 //     -> FM3 -> u_sync_conv conv4 -> FM4 -> u_sync_conv conv5 -> u_sync_pool final (P_OUT)
 //     -> FM5 (16 cells) -> out_serialise -> m_axis (one burst of 2*DIM5 beats per grid, tlast)
 //
+// Schedule options (efgcn_cfg_pkg, config suffixes; outputs identical in every mode):
+// SKIP_EMPTY (-skip): conv2..5 spend 1 cycle on an absent vertex instead of 9*DIM/M.
+// OVERLAP (-overlap): conv3, conv4, conv5 start a channel while its producer still builds it
+// (FM2: conv2 -> conv3, FM3: pool2 -> conv4, FM4: conv4 -> conv5), reading only rows the
+// producer finished (open/first/rows progress, feature_mem "row overlap"). FM1 (event-driven
+// pool1) and FM5 (final pool -> output) keep the close-then-read schedule.
+//
 // Every feature_mem (FM1..FM5) is triple-buffered with the channel handshake of
 // feature_mem.sv: a producer's close waits (back-pressure, never overwrite) until its
 // consumer has finished the channel before last; such a wait is an overrun of the consumer
@@ -188,6 +195,14 @@ module efgcn_top
   logic          fm1_ovf, fm2_ovf, fm3_ovf, fm4_ovf, fm5_ovf;
   logic [31:0]   fm_ovr1, fm_ovr2, fm_ovr3, fm_ovr4, fm_ovr5;
   logic [159:0]  fm_ovr;             // count n at [32*(n-1) +: 32]
+  // row-overlap progress (complete rows) per producer and memory
+  localparam int R1 = $clog2(SIZE2 + 1);
+  localparam int R3 = $clog2(SIZE4 + 1);
+  logic [R1-1:0] fm1_rows, fm2_rows, c2_rows, c3_rows;
+  logic [R3-1:0] fm3_rows, fm4_rows, p2_rows, c4_rows, c5_rows;
+  logic [2:0]    fm5_rows, pf_rows;
+  logic          c2_open, c2_ofirst, c3_open, c3_ofirst, p2_open, p2_ofirst, c4_open,
+                 c4_ofirst, c5_open, c5_ofirst, pf_open, pf_ofirst;
   assign fm_ovr = {fm_ovr5, fm_ovr4, fm_ovr3, fm_ovr2, fm_ovr1};
 
   // ---- FM1: pool1 -> conv2 -------------------------------------------------------------------
@@ -197,7 +212,9 @@ module efgcn_top
   feature_mem #(
     .DEPTH (FM1_DEPTH),
     .WIDTH (FM1_WIDTH),
-    .STYLE (FM1_STYLE)
+    .STYLE   (FM1_STYLE),
+    .OVERLAP (1'b0),
+    .ROWS    (SIZE2)
   ) u_fm1 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -209,8 +226,12 @@ module efgcn_top
     .close_valid_i (p1_cv),
     .close_ready_o (p1_cr),
     .close_first_i (p1_cf),
+    .p_open_i      (1'b0),
+    .p_open_first_i (1'b0),
+    .p_rows_i      ('0),
     .ch_valid_o    (fm1_chv),
     .ch_first_o    (fm1_chf),
+    .ch_rows_o     (fm1_rows),
     .ch_done_i     (fm1_done),
     .c_rd_i        (fm1_crd),
     .c_addr_i      (fm1_caddr),
@@ -242,7 +263,9 @@ module efgcn_top
     .ZP      (ZP2),
     .POS     (POS2),
     .DTC     (DTC2),
-    .WFILE   ("conv2_w.mem")
+    .WFILE   ("conv2_w.mem"),
+    .SKIP    (SKIP_EMPTY),
+    .OVERLAP (1'b0)
   ) u_conv2 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -253,6 +276,7 @@ module efgcn_top
     .rd_addr_o     (fm1_caddr),
     .rd_cur_i      (fm1_cur),
     .rd_prev_i     (fm1_prev),
+    .in_rows_i     (fm1_rows),
     .out_valid_o   (c2_v),
     .out_ready_i   (!fm2_init),
     .out_addr_o    (c2_addr),
@@ -261,6 +285,9 @@ module efgcn_top
     .close_valid_o (c2_cv),
     .close_ready_i (c2_cr),
     .close_first_o (c2_cf),
+    .open_o        (c2_open),
+    .open_first_o  (c2_ofirst),
+    .rows_o        (c2_rows),
     .busy_o        (c2_busy)
   );
 
@@ -270,7 +297,9 @@ module efgcn_top
   feature_mem #(
     .DEPTH (FM2_DEPTH),
     .WIDTH (FM2_WIDTH),
-    .STYLE (FM2_STYLE)
+    .STYLE   (FM2_STYLE),
+    .OVERLAP (OVERLAP),
+    .ROWS    (SIZE3)
   ) u_fm2 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -282,8 +311,12 @@ module efgcn_top
     .close_valid_i (c2_cv),
     .close_ready_o (c2_cr),
     .close_first_i (c2_cf),
+    .p_open_i      (c2_open),
+    .p_open_first_i (c2_ofirst),
+    .p_rows_i      (c2_rows),
     .ch_valid_o    (fm2_chv),
     .ch_first_o    (fm2_chf),
+    .ch_rows_o     (fm2_rows),
     .ch_done_i     (fm2_done),
     .c_rd_i        (fm2_crd),
     .c_addr_i      (fm2_caddr),
@@ -315,7 +348,9 @@ module efgcn_top
     .ZP      (ZP3),
     .POS     (POS3),
     .DTC     (DTC3),
-    .WFILE   ("conv3_w.mem")
+    .WFILE   ("conv3_w.mem"),
+    .SKIP    (SKIP_EMPTY),
+    .OVERLAP (OVERLAP)
   ) u_conv3 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -326,6 +361,7 @@ module efgcn_top
     .rd_addr_o     (fm2_caddr),
     .rd_cur_i      (fm2_cur),
     .rd_prev_i     (fm2_prev),
+    .in_rows_i     (fm2_rows),
     .out_valid_o   (c3_v),
     .out_ready_i   (c3_r),
     .out_addr_o    (c3_addr),
@@ -334,6 +370,9 @@ module efgcn_top
     .close_valid_o (c3_cv),
     .close_ready_i (c3_cr),
     .close_first_o (c3_cf),
+    .open_o        (c3_open),
+    .open_first_o  (c3_ofirst),
+    .rows_o        (c3_rows),
     .busy_o        (c3_busy)
   );
 
@@ -358,6 +397,9 @@ module efgcn_top
     .s_close_valid_i (c3_cv),
     .s_close_ready_o (c3_cr),
     .s_close_first_i (c3_cf),
+    .s_open_i        (c3_open),
+    .s_open_first_i  (c3_ofirst),
+    .s_rows_i        (c3_rows),
     .mem_addr_o      (p2_addr),
     .mem_rd_o        (p2_rd),
     .mem_rdata_i     (p2_rdata),
@@ -366,6 +408,9 @@ module efgcn_top
     .close_valid_o   (p2_cv),
     .close_ready_i   (p2_cr),
     .close_first_o   (p2_cf),
+    .open_o          (p2_open),
+    .open_first_o    (p2_ofirst),
+    .rows_o          (p2_rows),
     .align_err_o     (p2_aerr)
   );
   assign c3_r = p2_ready && !fm3_init;
@@ -376,7 +421,9 @@ module efgcn_top
   feature_mem #(
     .DEPTH (FM3_DEPTH),
     .WIDTH (FM3_WIDTH),
-    .STYLE (FM3_STYLE)
+    .STYLE   (FM3_STYLE),
+    .OVERLAP (OVERLAP),
+    .ROWS    (SIZE4)
   ) u_fm3 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -388,8 +435,12 @@ module efgcn_top
     .close_valid_i (p2_cv),
     .close_ready_o (p2_cr),
     .close_first_i (p2_cf),
+    .p_open_i      (p2_open),
+    .p_open_first_i (p2_ofirst),
+    .p_rows_i      (p2_rows),
     .ch_valid_o    (fm3_chv),
     .ch_first_o    (fm3_chf),
+    .ch_rows_o     (fm3_rows),
     .ch_done_i     (fm3_done),
     .c_rd_i        (fm3_crd),
     .c_addr_i      (fm3_caddr),
@@ -421,7 +472,9 @@ module efgcn_top
     .ZP      (ZP4),
     .POS     (POS4),
     .DTC     (DTC4),
-    .WFILE   ("conv4_w.mem")
+    .WFILE   ("conv4_w.mem"),
+    .SKIP    (SKIP_EMPTY),
+    .OVERLAP (OVERLAP)
   ) u_conv4 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -432,6 +485,7 @@ module efgcn_top
     .rd_addr_o     (fm3_caddr),
     .rd_cur_i      (fm3_cur),
     .rd_prev_i     (fm3_prev),
+    .in_rows_i     (fm3_rows),
     .out_valid_o   (c4_v),
     .out_ready_i   (!fm4_init),
     .out_addr_o    (c4_addr),
@@ -440,6 +494,9 @@ module efgcn_top
     .close_valid_o (c4_cv),
     .close_ready_i (c4_cr),
     .close_first_o (c4_cf),
+    .open_o        (c4_open),
+    .open_first_o  (c4_ofirst),
+    .rows_o        (c4_rows),
     .busy_o        (c4_busy)
   );
 
@@ -449,7 +506,9 @@ module efgcn_top
   feature_mem #(
     .DEPTH (FM4_DEPTH),
     .WIDTH (FM4_WIDTH),
-    .STYLE (FM4_STYLE)
+    .STYLE   (FM4_STYLE),
+    .OVERLAP (OVERLAP),
+    .ROWS    (SIZE5)
   ) u_fm4 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -461,8 +520,12 @@ module efgcn_top
     .close_valid_i (c4_cv),
     .close_ready_o (c4_cr),
     .close_first_i (c4_cf),
+    .p_open_i      (c4_open),
+    .p_open_first_i (c4_ofirst),
+    .p_rows_i      (c4_rows),
     .ch_valid_o    (fm4_chv),
     .ch_first_o    (fm4_chf),
+    .ch_rows_o     (fm4_rows),
     .ch_done_i     (fm4_done),
     .c_rd_i        (fm4_crd),
     .c_addr_i      (fm4_caddr),
@@ -494,7 +557,9 @@ module efgcn_top
     .ZP      (ZP5),
     .POS     (POS5),
     .DTC     (DTC5),
-    .WFILE   ("conv5_w.mem")
+    .WFILE   ("conv5_w.mem"),
+    .SKIP    (SKIP_EMPTY),
+    .OVERLAP (OVERLAP)
   ) u_conv5 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -505,6 +570,7 @@ module efgcn_top
     .rd_addr_o     (fm4_caddr),
     .rd_cur_i      (fm4_cur),
     .rd_prev_i     (fm4_prev),
+    .in_rows_i     (fm4_rows),
     .out_valid_o   (c5_v),
     .out_ready_i   (c5_r),
     .out_addr_o    (c5_addr),
@@ -513,6 +579,9 @@ module efgcn_top
     .close_valid_o (c5_cv),
     .close_ready_i (c5_cr),
     .close_first_o (c5_cf),
+    .open_o        (c5_open),
+    .open_first_o  (c5_ofirst),
+    .rows_o        (c5_rows),
     .busy_o        (c5_busy)
   );
 
@@ -537,6 +606,9 @@ module efgcn_top
     .s_close_valid_i (c5_cv),
     .s_close_ready_o (c5_cr),
     .s_close_first_i (c5_cf),
+    .s_open_i        (c5_open),
+    .s_open_first_i  (c5_ofirst),
+    .s_rows_i        (c5_rows),
     .mem_addr_o      (pf_addr),
     .mem_rd_o        (pf_rd),
     .mem_rdata_i     (pf_rdata),
@@ -545,6 +617,9 @@ module efgcn_top
     .close_valid_o   (pf_cv),
     .close_ready_i   (pf_cr),
     .close_first_o   (pf_cf),
+    .open_o          (pf_open),
+    .open_first_o    (pf_ofirst),
+    .rows_o          (pf_rows),
     .align_err_o     (pf_aerr)
   );
   assign c5_r = pf_ready && !fm5_init;
@@ -555,7 +630,9 @@ module efgcn_top
   feature_mem #(
     .DEPTH (FM5_DEPTH),
     .WIDTH (FM5_WIDTH),
-    .STYLE (FM5_STYLE)
+    .STYLE   (FM5_STYLE),
+    .OVERLAP (1'b0),
+    .ROWS    (4)
   ) u_fm5 (
     .clk_i         (clk_i),
     .rst_i         (rst_i),
@@ -567,8 +644,12 @@ module efgcn_top
     .close_valid_i (pf_cv),
     .close_ready_o (pf_cr),
     .close_first_i (pf_cf),
+    .p_open_i      (1'b0),
+    .p_open_first_i (1'b0),
+    .p_rows_i      ('0),
     .ch_valid_o    (fm5_chv),
     .ch_first_o    (fm5_chf),
+    .ch_rows_o     (fm5_rows),
     .ch_done_i     (fm5_done),
     .c_rd_i        (fm5_crd),
     .c_addr_i      (fm5_caddr),
@@ -689,7 +770,8 @@ module efgcn_top
 
   logic unused_ok;
   assign unused_ok = ^{reg_wdata_i[31:1], fm2_prd, fm4_prd, fm5_prev, fm1_ovf, fm2_ovf,
-                       fm3_ovf, fm4_ovf, fm5_ovf, fm5_chf};
+                       fm3_ovf, fm4_ovf, fm5_ovf, fm5_chf, fm5_rows, pf_rows, pf_open,
+                       pf_ofirst};
 
 endmodule
 

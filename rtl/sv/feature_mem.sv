@@ -17,7 +17,8 @@
 //     the channel. ch_valid_o falls and block P, no longer needed, is cleared right away
 //     (consumer-driven clear): DEPTH cycles of zero writes on its port A, in parallel with
 //     the producer writing W through W's port A.
-//   * close_ready_o = !ch_valid_o && P cleared && init done. A close before that is an
+//   * close_ready_o = no closed channel waiting (ch_valid_o low, OVERLAP: not counting an
+//     early start) && P cleared && init done. A close before that is an
 //     overrun (the consumer did not finish the previous channel within the channel period):
 //     the producer is held (back-pressure, results stay exact), overrun_o is set (sticky
 //     until rst_i) and overrun_cnt_o counts the closes that had to wait (once per close).
@@ -29,6 +30,20 @@
 // Consumer reads: c_rd_i with c_addr_i, data on c_cur_o/c_prev_o one cycle later, held
 // while c_rd_i is low. Producer reads: p_rd_i, data on p_rdata_o one cycle later; a cycle
 // does a read or a write (p_we_i wins).
+// Row overlap (OVERLAP = 1, efgcn_cfg_pkg::OVERLAP, config suffix -overlap; FM2..FM4): the
+// consumer may start channel n while the producer still writes it in W. The producer
+// reports p_open_i (it is building a channel in W, from its sweep start until its close
+// handshake), p_open_first_i (that channel's first flag) and p_rows_i (rows 0..p_rows_i-1
+// of it are complete: every write issued in an earlier cycle, none will follow). Whenever
+// no closed channel waits (ch_valid low before: the consumer is done with n-1) and the
+// producer is open, ch_valid_o is high with ch_first_o = p_open_first_i: the consumer may
+// start. Its reads while the channel is still open (ch_valid_q low) go to cur = W and
+// prev = C (n-1); once the close of n rotates the pointer (possibly mid-sweep) they go to
+// cur = C and prev = P as usual, the same two channels. ch_rows_o = ROWS once closed, else
+// min(p_rows_i, ROWS-1): a consumer reads only complete rows and cannot finish (ch_done_i)
+// before the close. The close rules are unchanged (close(n) needs done(n-1) and block P
+// cleared), so the triple buffer and the overrun count keep their meaning. With
+// OVERLAP = 0 the p_open/p_rows inputs are unused and ch_rows_o is ROWS.
 // Reset: the pointer returns to 0 and, for DEPTH cycles (init_o high), all three blocks are
 // cleared; close_ready_o is low meanwhile. The producer must not access the memory while
 // init_o is high (upstream clears take longer: the neighbourhood matrix has 16x the words);
@@ -40,7 +55,9 @@
 module feature_mem #(
   parameter int DEPTH = 64,          // words per block (SIZE^2)
   parameter int WIDTH = 82,          // bits per word (18-bit adjacency + BITS*DIM)
-  parameter     STYLE = "block"      // efgcn_ram_dp: "block" | "ultra"
+  parameter     STYLE = "block",     // efgcn_ram_dp: "block" | "ultra"
+  parameter bit OVERLAP = 1'b0,      // 1: early reads of the open channel (see above)
+  parameter int ROWS  = 8            // rows per channel (SIZE; DEPTH = ROWS^2 for OVERLAP)
 ) (
   input  wire logic                     clk_i,
   input  wire logic                     rst_i,
@@ -54,10 +71,14 @@ module feature_mem #(
   input  wire logic                     close_valid_i,
   output logic                          close_ready_o,
   input  wire logic                     close_first_i,
+  input  wire logic                     p_open_i,         // OVERLAP: producer progress
+  input  wire logic                     p_open_first_i,
+  input  wire logic [$clog2(ROWS+1)-1:0] p_rows_i,
 
   // consumer (blocks C and P)
   output logic                          ch_valid_o,
   output logic                          ch_first_o,
+  output logic      [$clog2(ROWS+1)-1:0] ch_rows_o,      // complete rows of the channel
   input  wire logic                     ch_done_i,
   input  wire logic                     c_rd_i,
   input  wire logic [$clog2(DEPTH)-1:0] c_addr_i,
@@ -72,10 +93,14 @@ module feature_mem #(
 );
 
   localparam int AW = $clog2(DEPTH);
+  localparam int RW = $clog2(ROWS + 1);
   localparam logic [AW-1:0] LAST = AW'(DEPTH - 1);
+  localparam logic [RW-1:0] RMAX = RW'(ROWS);
 
   initial begin
     if (DEPTH < 2) $fatal(1, "feature_mem: DEPTH must be >= 2, got %0d (%m)", DEPTH);
+    if (OVERLAP && (ROWS < 2 || ROWS * ROWS != DEPTH))
+      $fatal(1, "feature_mem: OVERLAP needs DEPTH = ROWS^2, got %0d, %0d (%m)", DEPTH, ROWS);
   end
 
   // ---- control -------------------------------------------------------------------------------
@@ -131,8 +156,13 @@ module feature_mem #(
     end
   end
 
-  assign ch_valid_o    = chv_q;
-  assign ch_first_o    = first_q;
+  // early: no closed channel waits, so a consumer read targets the producer's open channel
+  logic early;
+  assign early = OVERLAP && !chv_q;
+
+  assign ch_valid_o    = chv_q || (early && p_open_i && !init_q);
+  assign ch_first_o    = early ? p_open_first_i : first_q;
+  assign ch_rows_o     = !early ? RMAX : (p_rows_i >= RMAX) ? RMAX - RW'(1) : p_rows_i;
   assign init_o        = init_q;
   assign init_err_o    = ierr_q;
   assign overrun_o     = ovr_q;
@@ -179,7 +209,11 @@ module feature_mem #(
 
   always_ff @(posedge clk_i) begin
     if (p_rd_i && !p_we_i) p_sel_q <= ptr_q;
-    if (c_rd_i) begin
+    if (c_rd_i && early) begin         // open channel: cur = W, prev = C
+      cur_sel_q   <= ptr_q;
+      prev_sel_q  <= (ptr_q == 2'd0) ? 2'd2 : ptr_q - 2'd1;
+      prev_zero_q <= p_open_first_i;
+    end else if (c_rd_i) begin        // closed channel: cur = C, prev = P
       cur_sel_q   <= (ptr_q == 2'd0) ? 2'd2 : ptr_q - 2'd1;
       prev_sel_q  <= (ptr_q == 2'd2) ? 2'd0 : ptr_q + 2'd1;
       prev_zero_q <= first_q;

@@ -17,9 +17,20 @@
 // golden model's zero padding / prev = None); its position terms still count.
 // Output lane o = max(ZP, max over counted messages q[o]) (max aggregation + ReLU floor).
 // Cycles per vertex: 9*DIM/M (paper Eq. 8); busy_o per channel exactly 9*DIM/M*G^2 + 9
-// (pipeline drain 7, done 1, close 1 with close_ready_i high), whatever the data.
+// (pipeline drain 7, done 1, close 1 with close_ready_i high), whatever the data (SKIP = 0,
+// no output stall, and with OVERLAP = 1 an input channel complete at the start).
 // Every existing vertex (bit 4 set) of the sweep gives one record, the last vertex
 // included; empty vertices give none (their cell in the next memory stays zero).
+// SKIP = 1 (efgcn_cfg_pkg::SKIP_EMPTY, config suffix -skip): an absent vertex costs 1 cycle.
+// Its centre read (g = 0, e = 0) is issued as always; the next cycle stage 1 sees the
+// centre word's bit 4 = 0 and stage 0 issues (v+1, 0, 0) instead of (v, 0, 1) (a mux on
+// the issued counters, selected by that bit), or, for the last vertex, ends the sweep
+// (S_DRAIN). The skipped vertex's one item flows through with both messages gated off and
+// no record (exact: an absent vertex never gives one). busy_o per channel is then exactly
+// #absent + 9*DIM/M*#present + 9; a dense channel (every vertex present) costs the same as
+// with SKIP = 0. Back-pressure freezes stage 1 and the memory holds its read data (rd_o
+// low), so the decision is held with it. (Timing: memory read data -> read address in one
+// cycle, through the 3-block output mux of feature_mem.)
 //
 // Weights: $readmemh(WFILE) straight into the ROM (efgcn.hwgen.weight_rom_text): DIM/M words,
 // one per output group g, neuron g*M + i's line at [LW*i +: LW], LW = 9K + 32, K = IN_DIM + 3;
@@ -38,6 +49,16 @@
 // every read of it is done and every result has left the pipeline; then close_valid_o
 // (close_first_o = the input channel's first flag) is held until close_ready_i, after the
 // last record was accepted. Only then is the next input channel taken.
+//
+// Row overlap (docs/rtl-interfaces.md "Row overlap"): as a producer, open_o (a sweep is in
+// progress: its output channel is being built), open_first_o (that channel's first flag)
+// and rows_o = rows of the output channel whose records have all been accepted (the last
+// vertex of row y is seen at stage 6: with a record the row is done at that record's
+// handshake, without one at once; G once the last record left). As a consumer with
+// OVERLAP = 1, in_rows_i = complete rows of the input channel (feature_mem ch_rows_o, G once
+// closed): a (v, g, e) of row y is issued only while in_rows_i >= min(y + 2, G), so every
+// read (rows y-1..y+1) sees complete data; an absent vertex whose successor's row is not
+// complete yet is still skipped (the counters move to (v+1, 0, 0)). OVERLAP = 0: no gating.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -56,7 +77,9 @@ module u_sync_conv #(
   parameter int          ZP      = 0,            // output zero point
   parameter logic [17:0] POS     = 18'd0,        // POSn: 9-bit code of |d| = 0, 1
   parameter logic [17:0] DTC     = 18'd0,        // DTCn: 9-bit code of dt = 0, 1
-  parameter              WFILE   = "conv2_w.mem"
+  parameter              WFILE   = "conv2_w.mem",
+  parameter bit          SKIP    = 1'b0,         // 1: absent vertices cost 1 cycle (see above)
+  parameter bit          OVERLAP = 1'b0          // 1: issue only on complete input rows
 ) (
   input  wire logic                              clk_i,
   input  wire logic                              rst_i,
@@ -69,6 +92,7 @@ module u_sync_conv #(
   output logic      [2*$clog2(G)-1:0]            rd_addr_o,
   input  wire logic [18+BITS_IN*IN_DIM-1:0]      rd_cur_i,
   input  wire logic [18+BITS_IN*IN_DIM-1:0]      rd_prev_i,
+  input  wire logic [$clog2(G+1)-1:0]            in_rows_i,   // OVERLAP: complete rows
 
   // output vertex records
   output logic                                   out_valid_o,
@@ -81,12 +105,16 @@ module u_sync_conv #(
   output logic                                   close_valid_o,
   input  wire logic                              close_ready_i,
   output logic                                   close_first_o,
+  output logic                                   open_o,       // progress of the output
+  output logic                                   open_first_o, // channel (row overlap)
+  output logic      [$clog2(G+1)-1:0]            rows_o,
 
   output logic                                   busy_o
 );
 
   localparam int LG   = $clog2(G);
   localparam int AW   = 2 * LG;
+  localparam int RW   = $clog2(G + 1);
   localparam int K    = IN_DIM + 3;
   localparam int LW   = 9 * K + 32;              // one weight line
   localparam int NG   = DIM / M;                 // groups (cycles per offset per vertex)
@@ -127,10 +155,32 @@ module u_sync_conv #(
   logic          first_q, en, issue, last_issue, pipe_empty;
   logic [7:1]    v_q;                          // stage valid bits (7: record stage)
   logic          out_v_q;
+  // the (v, g, e) issued this cycle: the counters, or with SKIP (skip_v: stage 1 holds the
+  // centre read of an absent vertex v, the counters stand at (v, 0, 1)) the next vertex
+  logic [LG-1:0] xi, yi;
+  logic [GW-1:0] gi;
+  logic [3:0]    ei;
+  logic          skip_v, skip_end, rows_ok;
+
+  always_comb begin
+    xi = x_q;
+    yi = y_q;
+    gi = g_q;
+    ei = e_q;
+    if (skip_v) begin
+      xi = x_q + LG'(1);
+      yi = (x_q == XMAX) ? y_q + LG'(1) : y_q;
+      gi = '0;
+      ei = '0;
+    end
+  end
+  assign skip_end   = skip_v && (x_q == XMAX) && (y_q == XMAX);   // the last vertex absent
 
   assign en         = !out_v_q || out_ready_i;
-  assign issue      = (state_q == S_SWEEP) && en;
-  assign last_issue = (e_q == 4'd8) && (g_q == GMAX) && (x_q == XMAX) && (y_q == XMAX);
+  // OVERLAP: rows yi-1..yi+1 of the input channel complete (min(yi + 2, G) rows)
+  assign rows_ok    = !OVERLAP || (in_rows_i >= ((yi == XMAX) ? RW'(G) : RW'(yi) + RW'(2)));
+  assign issue      = (state_q == S_SWEEP) && en && !skip_end && rows_ok;
+  assign last_issue = (ei == 4'd8) && (gi == GMAX) && (xi == XMAX) && (yi == XMAX);
   assign pipe_empty = (v_q == '0) && !out_v_q;
 
   // offset e -> adjacency bit k (0..8) of the same channel; dx = k%3 - 1, dy = k/3 - 1
@@ -140,13 +190,13 @@ module u_sync_conv #(
   logic [LG-1:0] nx0, ny0;
 
   always_comb begin
-    unique case (e_q)
+    unique case (ei)
       4'd0:    k0 = 4'd4;
       4'd1:    k0 = 4'd0;
       4'd2:    k0 = 4'd1;
       4'd3:    k0 = 4'd2;
       4'd4:    k0 = 4'd3;
-      default: k0 = e_q;                         // 5..8
+      default: k0 = ei;                          // 5..8
     endcase
     unique case (k0)
       4'd0:    begin kx0 = 2'd0; ky0 = 2'd0; end
@@ -159,10 +209,10 @@ module u_sync_conv #(
       4'd7:    begin kx0 = 2'd1; ky0 = 2'd2; end
       default: begin kx0 = 2'd2; ky0 = 2'd2; end
     endcase
-    nx0  = x_q + LG'(kx0) - LG'(1);            // wraps outside the grid: data unused then
-    ny0  = y_q + LG'(ky0) - LG'(1);
-    oob0 = (kx0 == 2'd0 && x_q == '0) || (kx0 == 2'd2 && x_q == XMAX) ||
-           (ky0 == 2'd0 && y_q == '0) || (ky0 == 2'd2 && y_q == XMAX);
+    nx0  = xi + LG'(kx0) - LG'(1);             // wraps outside the grid: data unused then
+    ny0  = yi + LG'(ky0) - LG'(1);
+    oob0 = (kx0 == 2'd0 && xi == '0) || (kx0 == 2'd2 && xi == XMAX) ||
+           (ky0 == 2'd0 && yi == '0) || (ky0 == 2'd2 && yi == XMAX);
   end
 
   assign rd_o      = issue;
@@ -172,7 +222,7 @@ module u_sync_conv #(
     state_d = state_q;
     unique case (state_q)
       S_IDLE:  if (in_valid_i) state_d = S_SWEEP;
-      S_SWEEP: if (issue && last_issue) state_d = S_DRAIN;
+      S_SWEEP: if ((issue && last_issue) || skip_end) state_d = S_DRAIN;
       S_DRAIN: if (pipe_empty) state_d = S_CLOSE;
       default: if (close_ready_i) state_d = S_IDLE;
     endcase
@@ -190,19 +240,27 @@ module u_sync_conv #(
       g_q <= '0;
       e_q <= '0;
       first_q <= in_first_i;
-    end else if (issue) begin
-      if (e_q != 4'd8) begin
-        e_q <= e_q + 4'd1;
+    end else if (issue) begin                  // advance from the issued (v, g, e)
+      x_q <= xi;
+      y_q <= yi;
+      g_q <= gi;
+      if (ei != 4'd8) begin
+        e_q <= ei + 4'd1;
       end else begin
         e_q <= '0;
-        if (g_q != GMAX) begin
-          g_q <= g_q + GW'(1);
+        if (gi != GMAX) begin
+          g_q <= gi + GW'(1);
         end else begin
           g_q <= '0;
-          x_q <= x_q + LG'(1);
-          if (x_q == XMAX) y_q <= y_q + LG'(1);
+          x_q <= xi + LG'(1);
+          if (xi == XMAX) y_q <= yi + LG'(1);
         end
       end
+    end else if (skip_v && en) begin           // skipped, but (v+1, 0, 0) not issued yet
+      x_q <= xi;                               // (rows gating): stage 1 moves on, so keep
+      y_q <= yi;                               // the skip in the counters
+      g_q <= '0;
+      e_q <= '0;
     end
   end
 
@@ -210,6 +268,8 @@ module u_sync_conv #(
   assign close_valid_o = (state_q == S_CLOSE);
   assign close_first_o = first_q;
   assign busy_o        = (state_q != S_IDLE);
+  assign open_o        = (state_q != S_IDLE);
+  assign open_first_o  = first_q;
 
   // ---- stage 1: memory data -> gate bits and input terms ------------------------------------
   logic [3:0]    k1;
@@ -229,11 +289,11 @@ module u_sync_conv #(
       kx1  <= kx0;
       ky1  <= ky0;
       oob1 <= oob0;
-      fe1  <= (e_q == 4'd0);
-      le1  <= (e_q == 4'd8);
-      lg1  <= (g_q == GMAX);
-      g1   <= g_q;
-      a1   <= {y_q, x_q};
+      fe1  <= (ei == 4'd0);
+      le1  <= (ei == 4'd8);
+      lg1  <= (gi == GMAX);
+      g1   <= gi;
+      a1   <= {yi, xi};
     end
   end
 
@@ -242,6 +302,7 @@ module u_sync_conv #(
   logic [9*K-1:0] ina1, inb1;
 
   assign adj1 = fe1 ? rd_cur_i[17:0] : adj_q;
+  assign skip_v = SKIP && v_q[1] && fe1 && (g1 == '0) && !rd_cur_i[4];
   assign va1  = adj1[4] && adj1[5'(k1)];
   assign vb1  = adj1[4] && adj1[5'd9 + 5'(k1)];
 
@@ -422,6 +483,29 @@ module u_sync_conv #(
     end
   end
 
+  // ---- output progress: rows whose records have all been accepted --------------------------
+  // Stage 6 sees the last item of every vertex: (e 8, last group), or with SKIP the only
+  // item of an absent vertex. x = G-1 ends a row: done now without a record, else at the
+  // record's handshake (out_eor_q). Any older record is accepted by then (en).
+  logic [RW-1:0] rows_q;
+  logic          out_eor_q, vend6, rend6, rows_now, rows_hs;
+
+  assign vend6    = (le6 && lg6) || (SKIP && fe6 && !adj6[4]);
+  assign rend6    = en && v_q[6] && vend6 && (a6[LG-1:0] == XMAX);
+  assign rows_now = rend6 && !adj6[4];
+  assign rows_hs  = out_v_q && out_ready_i && out_eor_q;
+
+  always_ff @(posedge clk_i) begin
+    if (rst_i || state_q == S_IDLE) rows_q <= '0;
+    else                            rows_q <= rows_q + RW'(rows_now) + RW'(rows_hs);
+  end
+
+  always_ff @(posedge clk_i) begin
+    if (rst_i)       out_eor_q <= 1'b0;
+    else if (rec_go) out_eor_q <= (a6[LG-1:0] == XMAX);
+  end
+
+  assign rows_o      = rows_q;
   assign out_valid_o = out_v_q;
   assign out_addr_o  = out_addr_q;
   assign out_adj_o   = out_adj_q;

@@ -21,6 +21,13 @@
 // RMW: one record at a time, 3 cycles (accept, read, write); records come >= 9 cycles
 // apart from u_sync_conv, so s_ready_o never stalls it in practice. A close is taken only
 // when no record is in flight (the conv sends its close after its last record).
+//
+// Row overlap (pool2 under efgcn_cfg_pkg::OVERLAP; docs/rtl-interfaces.md): from the conv's
+// progress (s_open_i, s_open_first_i, s_rows_i = complete input rows of the channel it is
+// sweeping) the pool reports its output channel's: open_o = the conv sweeps the group's last
+// input channel (tpos = FACTOR-1; the earlier ones give no complete output row), rows_o =
+// s_rows_i / FACTOR then, with the input rows counted before a record in flight (its
+// read-modify-write not yet written), else 0; open_first_o = the group's first flag.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -44,6 +51,9 @@ module u_sync_pool #(
   input  wire logic                                    s_close_valid_i,
   output logic                                         s_close_ready_o,
   input  wire logic                                    s_close_first_i,
+  input  wire logic                                    s_open_i,       // conv progress
+  input  wire logic                                    s_open_first_i,
+  input  wire logic [$clog2(G_IN+1)-1:0]               s_rows_i,
 
   // next feature memory, producer port
   output logic      [2*($clog2(G_IN)-$clog2(FACTOR))-1:0] mem_addr_o,
@@ -54,6 +64,9 @@ module u_sync_pool #(
   output logic                                         close_valid_o,
   input  wire logic                                    close_ready_i,
   output logic                                         close_first_o,
+  output logic                                         open_o,         // output progress
+  output logic                                         open_first_o,
+  output logic      [$clog2(G_IN/FACTOR+1)-1:0]        rows_o,
 
   output logic                                         align_err_o
 );
@@ -63,6 +76,8 @@ module u_sync_pool #(
   localparam int FW  = BITS * DIM;
   localparam int AJ  = 18 * ADJ;
   localparam int TW  = (LF > 0) ? LF : 1;
+  localparam int RWI = $clog2(G_IN + 1);
+  localparam int RWO = $clog2(G_IN / FACTOR + 1);
   localparam logic [TW-1:0] TLAST = TW'(FACTOR - 1);
   localparam logic [1:0] S_IDLE = 2'd0, S_READ = 2'd1, S_WRITE = 2'd2, S_CLOSE = 2'd3;
 
@@ -144,6 +159,17 @@ module u_sync_pool #(
         if (s_close_first_i && tpos_q != '0) aerr_q <= 1'b1;
       end
     end
+  end
+
+  // ---- output progress -----------------------------------------------------------------------
+  logic [RWI-1:0] hold_q, rin;
+  assign rin          = (state_q == S_READ || state_q == S_WRITE) ? hold_q : s_rows_i;
+  assign open_o       = s_open_i && last_of_group;
+  assign open_first_o = (tpos_q == '0) ? s_open_first_i : gfirst_q;
+  assign rows_o       = open_o ? RWO'(rin >> LF) : '0;
+
+  always_ff @(posedge clk_i) begin
+    if (take_rec) hold_q <= s_rows_i;          // rows complete before this record
   end
 
   always_ff @(posedge clk_i) begin

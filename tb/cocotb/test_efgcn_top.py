@@ -23,6 +23,12 @@ Tests (cocotb names; the pytest entries at the bottom pick sets per configuratio
   malformed          malformed kinds, reserved bits, out-of-sensor and backwards beats mixed
                      into a stream: per-reason counters, exact output, no hang
   soak               >= 100 consecutive windows (slow-marked), counters checked at the end
+  dense_sustained    every pool1 cell hit in every channel of EFGCN_TOP_DENSE_PERIODS output
+                     periods, in real time: exact, and no overrun (the worst-case budget of
+                     the -skip / -overlap schedules; test_efgcn_top_dense_budget)
+  latency_bench      scripts/bench_latency.py's measurements (not a check)
+The schedule variants (-skip, -overlap, -skip-overlap: efgcn.config) run the same tests
+(test_efgcn_top_schedule).
 """
 from __future__ import annotations
 
@@ -683,6 +689,168 @@ async def bench(dut):
     tb.log.info("bench %s: %s", cfg.name, res)
 
 
+def dense_events(cfg, channels, seed: int = 0) -> np.ndarray:
+    """One event in every pool1 cell (every vertex of conv2..conv5 present: the latency
+    schedules' worst case) in each of the given pool1 channel indices (of period 0), at
+    random pixels of the cell and times spread over the channel, time-sorted."""
+    from efgcn.events import make_events
+    rng = np.random.default_rng(seed)
+    g = cfg.beta // 4
+    ch_us = cfg.tick_us * 4
+    xs, ys, ts = [], [], []
+    for c in channels:
+        t0, t1 = int(-(-(c * ch_us) // 1)) + 1, int((c + 1) * ch_us) - 1
+        cells = rng.permutation(g * g)
+        # a random sensor pixel of the cell: x with floor(x * beta / W) // 4 == cell x
+        for out, cc, w in ((xs, cells % g, cfg.sensor_w), (ys, cells // g, cfg.sensor_h)):
+            lo = -(-4 * cc * w // cfg.beta)
+            hi = -(-4 * (cc + 1) * w // cfg.beta)          # exclusive
+            out.append(lo + (rng.random(g * g) * (hi - lo)).astype(np.int64))
+        ts.append(np.sort(rng.integers(t0, t1, g * g)))
+    x, y, t = (np.concatenate(v).astype(np.int64) for v in (xs, ys, ts))
+    order = np.argsort(t, kind="stable")
+    return make_events(x[order], y[order], t[order], rng.integers(0, 2, len(t)))
+
+
+def realistic_events(cfg, rate_hz: float, seed: int = 0) -> np.ndarray:
+    """One output period (TW/4) of synthetic-dataset events (efgcn.model.synth, as
+    synth_sample: scaled onto cfg's sensor and window) at rate_hz: the first output period of
+    as many samples (labels in turn, seeds seed, seed+1, ...) as the rate needs, superimposed
+    (a busier scene: more objects), then thinned evenly to exactly rate * TW/4 events."""
+    from efgcn.events import make_events
+    from efgcn.model.synth import SynthSpec, make_sample
+    spec = SynthSpec()
+    per_us = cfg.time_window_us / 4
+    n = max(1, int(round(rate_hz * per_us * 1e-6)))
+    parts, have, i = [], 0, 0
+    while have < n:
+        ev = make_sample(spec, i % len(spec.classes), np.random.default_rng(seed + i))
+        ev = ev[ev["t"] < spec.window_us // 4]
+        parts.append(ev)
+        have += len(ev)
+        i += 1
+    ev = np.concatenate(parts)
+    ev = ev[np.argsort(ev["t"], kind="stable")]
+    ev = ev[np.linspace(0, len(ev) - 1, n).astype(np.int64)]
+    x = ev["x"].astype(np.int64) * cfg.sensor_w // spec.sensor_w
+    y = ev["y"].astype(np.int64) * cfg.sensor_h // spec.sensor_h
+    t = ev["t"].astype(np.int64) * cfg.time_window_us // spec.window_us
+    return make_events(x, y, np.minimum(t, int(per_us) - 2), ev["p"])
+
+
+@cocotb.test(skip=os.environ.get("EFGCN_TOP_DENSE_PERIODS") is None)
+async def dense_sustained(dut):
+    """EFGCN_TOP_DENSE_PERIODS output periods in which every pool1 channel has an event in
+    every pool1 cell (dense_events), paced in real time: every grid, prediction and counter
+    exact, and no overrun (the sync half keeps up with the worst case in steady state)."""
+    tb = TopTB(dut)
+    await tb.start()
+    cfg = tb.cfg
+    cpo = cfg.ticks_per_output // 4
+    n = int(os.environ["EFGCN_TOP_DENSE_PERIODS"]) * cpo
+    ev = dense_events(cfg, list(range(n)), seed=tb.seed + 85)
+    beats = np.concatenate([packing.pack_events(ev),
+                            advance_to_period_end(cfg, int(ev["t"][-1]))])
+    run = tb.golden(beats)
+    assert all((np.asarray(c.adj) & 16).all() for c in run.pool2), "pool2 not dense"
+    cnt = await tb.stream_and_check(beats, run=run, pace=tb.pace_of(beats))
+    assert all(cnt[k] == 0 for k in OVERRUNS) and cnt["OVERRUN_FLAGS"] == 0, \
+        f"dense real-time stream overran: {[cnt[k] for k in OVERRUNS]}"
+    tb.sb.finish()
+
+
+@cocotb.test(skip=os.environ.get("EFGCN_LAT_BENCH_OUT") is None)
+async def latency_bench(dut):
+    """Not a check but scripts/bench_latency.py's measurement (EFGCN_LAT_BENCH_OUT = JSON,
+    EFGCN_LAT_CASES = comma list of "dense" and event rates in M events/s): per case one
+    output period from a fresh reset, its last pool1 channel's events only once the sync
+    half is idle; dense: every pool1 cell hit in the last two channels, sent back to back;
+    a rate: realistic_events, the last channel paced in real time. Latency = handshake of
+    the last event -> last beat of the burst (the closing ADVANCE right after the last
+    event); busy_o cycles of conv2..5 for the last channel (probes build) vs Delta-T, and
+    the occupancy (present vertices / SIZE^2) of each layer's last input channel. Every
+    beat and prediction is still checked against the golden model."""
+    import json
+    tb = TopTB(dut)
+    cfg = tb.cfg
+    cpo = cfg.ticks_per_output // 4
+    ch_us = cfg.tick_us * 4
+    per_us = ch_us * cpo
+    t_last = int(-(-(ch_us * (cpo - 1)) // 1))         # start of the period's last channel
+    busy = {lyr: [] for lyr in (2, 3, 4, 5)}
+
+    async def watch(lyr):
+        sig = getattr(dut, f"u_conv{lyr}").busy_o
+        while True:
+            await RisingEdge(sig)
+            t0 = tb.now()
+            await FallingEdge(sig)
+            busy[lyr].append(tb.now() - t0)
+    for lyr in busy:
+        cocotb.start_soon(watch(lyr))
+    adv = lambda t: packing.pack_input([packing.KIND_ADVANCE], [t], [0], [0], [0])  # noqa: E731
+    out = {"config": cfg.name, "skip_empty": cfg.skip_empty, "overlap": cfg.overlap,
+           "clock_hz": cfg.clock_hz, "cases": []}
+    await tb.start()
+    for i, case in enumerate(os.environ.get("EFGCN_LAT_CASES", "dense").split(",")):
+        w0 = time.time()
+        if i:                                           # a fresh core for every case
+            tb.mon.kill()
+            await tb.reset()
+            tb.cur = []
+            tb.mon = cocotb.start_soon(tb._monitor())
+        if case == "dense":
+            ev = dense_events(cfg, [cpo - 2, cpo - 1], seed=tb.seed + 80)
+        else:
+            ev = realistic_events(cfg, float(case) * 1e6, seed=tb.seed + 90)
+        early, late = ev[ev["t"] < t_last], ev[ev["t"] >= t_last]
+        part1 = np.concatenate([packing.pack_events(early), adv(t_last)])
+        part2 = packing.pack_events(late)
+        close = advance_to_period_end(cfg, int(per_us) - 1)
+        beats = np.concatenate([part1, part2, close])
+        run = tb.golden(beats)
+        assert len(run.grids) == 1
+        n0 = len(tb.bursts)
+        tb.expect_run(run)
+        await tb.send(part1)
+        for _ in range(10_000):                         # until the sync half is idle
+            if await tb.read_reg("STATUS") & 1:
+                break
+            await tb.cycles(max(2000, cfg.beta ** 2 // 4))
+        assert len(tb.bursts) == n0
+        for lyr in busy:
+            busy[lyr].clear()
+        tb.accept_log = []
+        pace = None if case == "dense" or not len(part2) else tb.pace_of(part2)
+        await tb.send(part2, pace=pace)
+        t_ev = tb.accept_log[-1] if len(part2) else tb.now()
+        tb.accept_log = None
+        await tb.send(close)
+        await tb.wait_grids(n0 + 1, cycle_budget(cfg, beats))
+        lat = tb.beat_cycles[-1] - t_ev
+        await tb.cycles(200)
+        check_predictions(cfg, tb.qp, run, tb.bursts[n0:])
+        occ = {}
+        for name, chans in (("conv2", run.pool1), ("conv3", run.conv2), ("conv4", run.pool2),
+                            ("conv5", run.conv4)):
+            a = np.asarray(chans[-1].adj)
+            occ[name] = float(np.count_nonzero(a & 16) / a.size)
+        out["cases"].append({
+            "case": case, "events": int(len(ev)), "events_last_channel": int(len(late)),
+            "latency_cycles": int(lat), "latency_ms": lat / cfg.clock_hz * 1e3,
+            "busy_last_channel": {f"conv{lyr}": (busy[lyr][-1] if busy[lyr] else None)
+                                  for lyr in busy},
+            "budget_cycles": {f"conv{lyr}": cfg.delta_t_cycles(lyr) for lyr in busy},
+            "sweep_cycles": {f"conv{lyr}": cfg.sweep_cycles(lyr) for lyr in busy},
+            "occupancy": occ, "wall_s": time.time() - w0})
+        tb.log.info("latency %s %s: %s", cfg.name, case, out["cases"][-1])
+        Path(os.environ["EFGCN_LAT_BENCH_OUT"]).write_text(json.dumps(out, indent=2))
+    cnt = await tb.counters()
+    out["overruns"] = [cnt[k] for k in OVERRUNS]
+    tb.sb.finish()
+    Path(os.environ["EFGCN_LAT_BENCH_OUT"]).write_text(json.dumps(out, indent=2))
+
+
 @cocotb.test(skip=os.environ.get("EFGCN_TOP_DEBUG") is None)
 async def debug_trace(dut):
     """Debugging aid (EFGCN_TOP_DEBUG=cycles): logs every pulse of a few internal strobes
@@ -843,6 +1011,16 @@ def test_efgcn_top_tiny(config):
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
 
 
+@pytest.mark.parametrize("config", ["tiny-32-skip", "tiny-32-overlap", "tiny-32-skip-overlap"])
+def test_efgcn_top_schedule(config):
+    """The latency schedules (efgcn.config skip_empty / overlap, suffixes -skip, -overlap):
+    the same full pipeline, real-time and reliability checks as the paper schedule, every
+    beat bit-exact with golden (the schedule must not change any result)."""
+    run_top(config, "verilator", ["registers", "full_pipeline", "continuous",
+                                  "out_backpressure", "reset_mid_stream"],
+            env={"EFGCN_TOP_WINDOWS": "2"})
+
+
 @pytest.mark.parametrize("config", ["tiny-32-ii4"])
 def test_efgcn_top_cadence(config):
     """A faster edge-generation cadence (issue 8, suffix -ii<N>: banked NM, more conv1
@@ -851,6 +1029,20 @@ def test_efgcn_top_cadence(config):
     run_top(config, "verilator", ["registers", "full_pipeline", "continuous", "input_burst",
                                   "reset_mid_stream"],
             env={"EFGCN_TOP_WINDOWS": "2"})
+
+
+@pytest.mark.parametrize("config", [
+    "tiny-32-skip-overlap",
+    pytest.param("s-256-50ms-skip-overlap", marks=pytest.mark.slow),    # 94 % load, paper
+    pytest.param("l-128-100ms-overlap", marks=pytest.mark.slow),        # conv3 94 % load
+])
+def test_efgcn_top_dense_budget(config):
+    """Worst case of the latency schedules in steady state: every pool1 cell hit in every
+    channel of two output periods, paced in real time (cocotb dense_sustained): every beat
+    and prediction exact and no overrun anywhere (each layer keeps within its channel
+    period although, with overlap, its busy window starts early on its producer's rows)."""
+    run_top(config, "verilator", ["dense_sustained"],
+            env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
 
 @pytest.mark.parametrize("config,stim", [("s-128-100ms", "random"), ("b-128-100ms", "sample"),
@@ -870,10 +1062,12 @@ def test_efgcn_top_icarus_registers():
 
 
 @pytest.mark.icarus
-def test_efgcn_top_icarus_short():
-    """Icarus: one output period of a short random stream then RESET on tiny-32, every beat
-    bit-exact with golden (the default suite's 4-state full-pipeline check)."""
-    run_top("tiny-32", "icarus", ["full_pipeline"],
+@pytest.mark.parametrize("config", ["tiny-32", "tiny-32-skip-overlap"])
+def test_efgcn_top_icarus_short(config):
+    """Icarus: one output period of a short random stream then RESET on tiny-32 (paper
+    schedule, and skip + overlap), every beat bit-exact with golden (the default suite's
+    4-state full-pipeline check)."""
+    run_top(config, "icarus", ["full_pipeline"],
             env={"EFGCN_TOP_EVENTS": "150", "EFGCN_TOP_PERIODS": "1", "EFGCN_TOP_STIM": "random"})
 
 

@@ -13,7 +13,14 @@ empty channels and their memory words). Checked word by word, bit-exactly:
   * switch/clear: close_ready_o returns exactly DEPTH cycles after ch_done_i (the clear of
     the oldest block); an early close (overrun) is held, counted once and flagged (sticky),
     and the data stay exact;
-  * the memory style elaborated is the one efgcn.config.feature_mem() chose (BRAM/URAM).
+  * the memory style elaborated is the one efgcn.config.feature_mem() chose (BRAM/URAM);
+  * row overlap (a build with OVERLAP = 1, spec `<config>:<boundary>:overlap`; fm_early):
+    the producer opens each channel right after the previous close and reports its rows
+    (p_open_i, p_open_first_i, p_rows_i); the consumer starts it as soon as ch_valid_o
+    rises (before the close), reads only rows < ch_rows_o, and every read is checked: cur =
+    the channel being written (block W, then C once its close rotates the pointer
+    mid-sweep), prev = the channel before it (C, then P); ch_rows_o < SIZE until the close;
+    polite closes count no overrun, impolite ones are held and counted as before.
 Consumer reads and producer writes run concurrently, with random gaps (stalls).
 """
 from __future__ import annotations
@@ -41,7 +48,7 @@ DEFAULT = "tiny-32:1"
 
 def case(spec: str) -> tuple[object, int, dict]:
     """`config:boundary` -> (config, boundary, efgcn.config.feature_mem(boundary))."""
-    name, b = spec.split(":")
+    name, b = spec.split(":")[:2]                 # a third field (overlap) is the build mode
     cfg = make_config(name)
     return cfg, int(b), cfg.feature_mem(int(b))
 
@@ -62,7 +69,8 @@ class FmTB(TB):
         self.sb = Scoreboard(f"feature_mem[{self.spec}] reads", self.log)
         self.psb = Scoreboard(f"feature_mem[{self.spec}] producer reads", self.log)
         for n in ("p_addr_i", "p_rd_i", "p_we_i", "p_wdata_i", "close_valid_i",
-                  "close_first_i", "ch_done_i", "c_rd_i", "c_addr_i"):
+                  "close_first_i", "ch_done_i", "c_rd_i", "c_addr_i", "p_open_i",
+                  "p_open_first_i", "p_rows_i"):
             getattr(dut, n).value = 0
         self.read_gap = 0.0
         self.write_gap = 0.0
@@ -290,6 +298,94 @@ async def fm_overrun(dut):
     assert int(dut.overrun_o.value) == 1 and int(dut.overrun_cnt_o.value) == n
 
 
+OVERLAP = os.environ.get("EFGCN_FM_OVERLAP") == "1"
+
+
+@cocotb.parametrize(polite=[True, False])
+async def fm_early(dut, polite):
+    """Row overlap (OVERLAP = 1 builds only): early reads of the open channel gated by the
+    producer's rows, the rotation mid-sweep, first flags, and the close/overrun rules."""
+    if not OVERLAP:
+        return
+    tb = FmTB(dut)
+    d = dut
+    g = tb.g
+    await tb.start()
+    chans = _chain(tb, ["random", "full", "sparse", "random", "border", "random"], 4)
+    waits: list[int] = []
+    stats = {"early": 0, "late": 0}
+
+    async def producer():
+        for n, (words, first) in enumerate(chans):
+            await FallingEdge(tb.clk)
+            d.p_rows_i.value, d.p_open_first_i.value, d.p_open_i.value = 0, int(first), 1
+            for y in range(g):
+                await tb.produce({a: w for a, w in words.items() if a // g == y}, rmw=False)
+                for _ in range(tb.rng.randrange(3 * g if n % 2 else 2)):  # slow / fast rows
+                    await FallingEdge(tb.clk)
+                await FallingEdge(tb.clk)
+                d.p_rows_i.value = y + 1
+            waits.append(await tb.close(first, polite=polite))
+            d.p_open_i.value = d.p_open_first_i.value = 0   # with close_valid's drop
+
+    async def consumer():
+        for n, (words, first) in enumerate(chans):
+            prev = None if first else chans[n - 1][0]
+            await wait_value(d.ch_valid_o, 1)
+            await FallingEdge(tb.clk)
+            assert int(d.ch_first_o.value) == int(first), f"channel {n}: first flag"
+            pending = False
+            for a in range(tb.depth):
+                while True:                                  # only complete rows
+                    rows = int(d.ch_rows_o.value)
+                    if a // g < rows and tb.rng.random() >= 0.2:
+                        break
+                    d.c_rd_i.value = 0
+                    await FallingEdge(tb.clk)
+                    if pending:
+                        self_got()
+                        pending = False
+                if pending:
+                    self_got()
+                stats["early" if rows < g else "late"] += 1
+                d.c_rd_i.value, d.c_addr_i.value = 1, a
+                tb.sb.expect((a, words.get(a, 0), 0 if prev is None else prev.get(a, 0)))
+                tb._last = a
+                pending = True
+                await FallingEdge(tb.clk)
+            d.c_rd_i.value = 0
+            if pending:
+                self_got()
+            assert int(d.ch_valid_o.value) == 1 and int(d.ch_rows_o.value) == g
+            d.ch_done_i.value = 1
+            await FallingEdge(tb.clk)
+            d.ch_done_i.value = 0
+
+    def self_got():
+        tb.sb.got(tb._cdata())
+
+    async def rows_check():          # ch_rows_o < SIZE until the channel is closed (chv_q)
+        while True:
+            await FallingEdge(tb.clk)
+            await ReadOnly()
+            r = int(d.ch_rows_o.value)
+            if r > g or (r == g and not int(d.chv_q.value)):
+                raise AssertionError(f"ch_rows_o {r} before the close (SIZE {g})")
+
+    mon = cocotb.start_soon(rows_check())
+    await gather(producer(), consumer())
+    mon.kill()
+    tb.sb.finish()
+    assert stats["early"] > g and stats["late"] > 0, f"no early reads: {stats}"
+    late = sum(1 for w in waits if w > 0)
+    n = int(dut.overrun_cnt_o.value)
+    if polite:
+        assert n == 0 and int(dut.overrun_o.value) == 0, f"polite closes counted {n}"
+    else:
+        assert n == late, f"overrun count {n}, late closes {late} ({waits})"
+    tb.log.info("early/late reads %s, close waits %s", stats, waits)
+
+
 @cocotb.test
 async def fm_style(dut):
     """The block RAMs elaborated with the style efgcn.config.feature_mem() chose."""
@@ -316,16 +412,20 @@ def sim_args(config: str | None = None) -> dict:
     spec = config or DEFAULT
     if ":" not in spec:
         spec += ":1"
-    _, _, fm = case(spec)
+    base, ov, _ = spec.partition(":overlap")
+    fm = case(base)[2]
+    params = {"DEPTH": fm["depth"], "WIDTH": fm["width"], "STYLE": f'"{fm["style"]}"'}
+    if ov:
+        params.update(OVERLAP=1, ROWS=int(round(fm["depth"] ** 0.5)))
     return {"sources": [RTL / "efgcn_ram_dp.sv", RTL / "feature_mem.sv"],
-            "parameters": {"DEPTH": fm["depth"], "WIDTH": fm["width"],
-                           "STYLE": f'"{fm["style"]}"'},
-            "config": spec}
+            "parameters": params, "config": spec,
+            "extra_env": {"EFGCN_FM_OVERLAP": "1" if ov else "0"}}
 
 
 @pytest.mark.parametrize("sim,spec", [
     ("verilator", "tiny-32:1"),                 # 64 x 82, block
     ("verilator", "b-256-50ms:2"),              # 4096 x 274, ultra (the paper's URAM)
+    ("verilator", "tiny-32:2:overlap"),         # row overlap (early reads), 64 x 82
     pytest.param("icarus", "tiny-64:5", marks=pytest.mark.icarus),     # 16 x 128, no adjacency
     pytest.param("icarus", "tiny-32:2", marks=pytest.mark.icarus),
 ])

@@ -7,7 +7,15 @@ adjacency, features) and every output close (first flag) goes through its own in
 scoreboard; channel sequences: random, empty, full (every vertex, every adjacency bit),
 border ring, sparse, segment starts (first: no predecessor), channels from a golden pipeline
 run, output back-pressure, close back-pressure, and early closes (overrun flag and counter,
-results still exact). Sweep cost: busy_o lasts exactly 9*DIM/M*G^2 + PIPE_OVERHEAD cycles.
+results still exact). Sweep cost: busy_o lasts exactly 9*DIM/M*G^2 + PIPE_OVERHEAD cycles;
+for an instance with SKIP = 1 (4th tuple field; efgcn_cfg_pkg::SKIP_EMPTY, suffix -skip)
+exactly #absent + 9*DIM/M*#present + PIPE_OVERHEAD, counted from each channel's contents;
+conv_skip_edges adds channels that stress the skip path (only the first / only the last
+vertex present, a checkerboard, alternating rows). Instances with overlap = 1 (5th field)
+have OVERLAP on the feature_mem and the conv: conv_overlap_rows makes the TB a slow
+producer that reports its progress row by row (p_open/p_first/p_rows): the conv must start
+before the close, read only complete rows (checked at every read) and still give every
+record bit-exactly; in the other tests the TB never opens early, so they run as before.
 Record stalls come in bursts longer than the gap between records (a pipeline that does not
 freeze would lose one). Default suite: all tests on Verilator ("all" set), the mixed and
 overrun tests on Icarus ("small"); the other Icarus tests are slow. conv_bench runs only for
@@ -35,13 +43,16 @@ from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
 from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
 
 PIPE_OVERHEAD = 9    # busy cycles per channel beyond 9*DIM/M*G^2: drain 7, done 1, close 1
+SELF_BIT = 1 << 4    # adjacency bit 4: the vertex exists (contracts §6)
 
 
 class Conv:
     """One instance of the harness: its golden layer, loader, sinks and scoreboard."""
 
-    def __init__(self, tb: "ConvTB", idx: int, config: str, layer: int, m: int, seed: int):
+    def __init__(self, tb: "ConvTB", idx: int, config: str, layer: int, m: int, skip: int,
+                 overlap: int, seed: int):
         self.tb, self.i, self.config, self.layer, self.m = tb, idx, config, layer, m
+        self.skip, self.overlap = bool(skip), bool(overlap)
         dut = tb.dut
         self.sig = lambda n: getattr(dut, f"{n}_{idx}")
         self.cfg, self.qp = golden_params(config, seed)
@@ -50,7 +61,8 @@ class Conv:
         self.g = self.cfg.size(layer)
         self.in_dim, self.dim = self.cfg.in_dim(layer), self.cfg.dim(layer)
         self.bits_in, self.bits = self.cfg.bits[layer - 2], self.cfg.bits[layer - 1]
-        self.sweep = 9 * (self.dim // m) * self.g ** 2
+        self.cpv = 9 * (self.dim // m)              # cycles per present vertex
+        self.sweep = self.cpv * self.g ** 2
         self.sb = Scoreboard(f"conv{layer}[{config} m{m}]#{idx}", tb.log)
         self.rng = np.random.default_rng(cocotb.RANDOM_SEED + 7919 * idx)
         self.prng = random.Random(cocotb.RANDOM_SEED + idx)
@@ -60,8 +72,11 @@ class Conv:
         self.out_stall = self.close_stall = 0.0
         self.out_burst = 0
         self.busy: list[int] = []
+        self.rises = 0                              # busy_o rising edges (sweep starts)
         self.sig("out_ready_i").value = 1
         self.sig("oclose_ready_i").value = 1
+        for n in ("p_open_i", "p_open_first_i", "p_rows_i"):
+            self.sig(n).value = 0
 
     def start_monitors(self):
         clk = self.tb.clk
@@ -89,16 +104,24 @@ class Conv:
 
     def _rec(self):
         s = self.sig
-        self.sb.got(("rec", int(s("out_addr_o").value), int(s("out_adj_o").value),
-                     int(s("out_feat_o").value)))
+        addr = int(s("out_addr_o").value)
+        self.sb.got(("rec", addr, int(s("out_adj_o").value), int(s("out_feat_o").value)))
+        # progress (row overlap): a record of row y is accepted while rows_o <= y (no row is
+        # reported complete before its last record left), and the channel is open
+        rows = int(s("rows").value)
+        assert rows <= addr // self.g and int(s("open").value), \
+            f"#{self.i}: rows_o {rows} with a record of row {addr // self.g} in flight"
 
     def _close(self):
         self.sb.got(("close", int(self.sig("oclose_first_o").value)))
+        rows = int(self.sig("rows").value)
+        assert rows == self.g, f"#{self.i}: rows_o {rows} at the close, want {self.g}"
 
     async def _busy(self):
         b = self.sig("busy_o")
         while True:
             await RisingEdge(b)
+            self.rises += 1
             t0 = get_sim_time("ns")
             await FallingEdge(b)
             self.busy.append(round((get_sim_time("ns") - t0) / 5))
@@ -112,6 +135,14 @@ class Conv:
                                       seg=seg, index=idx, **kw))
             idx += 1
         return out
+
+    def busy_want(self, ch) -> int:
+        """busy_o cycles of one channel: the dense sweep, or with SKIP 1 per absent vertex
+        and 9*DIM/M per present one (bit 4 of the channel's adjacency), plus the drain."""
+        if not self.skip:
+            return self.sweep + PIPE_OVERHEAD
+        present = int(np.count_nonzero(np.asarray(ch.adj) & SELF_BIT))
+        return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
 
     def expect(self, chans, golden_out=None):
         from efgcn.golden.layers import sync_conv
@@ -147,7 +178,8 @@ class ConvTB(TB):
         self.seed = params_seed()
         insts = json.loads(os.environ["EFGCN_CONV_INSTANCES"])
         assert int(dut.N_INST.value) == len(insts)
-        self.convs = [Conv(self, i, c, lyr, m, self.seed) for i, (c, lyr, m) in enumerate(insts)]
+        self.convs = [Conv(self, i, c, lyr, m, skip, ov, self.seed)
+                      for i, (c, lyr, m, skip, ov) in enumerate(insts)]
 
     async def start(self):
         await self.reset()
@@ -168,12 +200,53 @@ async def conv_mixed_channels(dut):
     no predecessor), no back-pressure: every record and close, and the exact busy cycles."""
     tb = ConvTB(dut)
     await tb.start()
-    await tb.all([c.run(c.chain(MIXED, seg_every=5)) for c in tb.convs])
-    for c in tb.convs:
-        want = c.sweep + PIPE_OVERHEAD
-        assert c.busy == [want] * len(MIXED), f"#{c.i}: busy {c.busy}, want {want}"
+    chains = [c.chain(MIXED, seg_every=5) for c in tb.convs]
+    await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
+    for c, chans in zip(tb.convs, chains):
+        want = [c.busy_want(ch) for ch in chans]
+        assert c.busy == want, f"#{c.i} (skip {c.skip}): busy {c.busy}, want {want}"
         assert int(c.sig("overrun_cnt_o").value) == 0
-    tb.log.info("busy cycles per channel: %s", [(c.layer, c.m, c.busy[0]) for c in tb.convs])
+    tb.log.info("busy cycles per channel: %s",
+                [(c.layer, c.m, c.skip, c.busy) for c in tb.convs])
+
+
+def _pattern_channel(c: "Conv", rng, exists, index: int):
+    """A channel with the given vertices present (random features, random adjacency)."""
+    from efgcn.golden.layers import Channel
+    g = c.g
+    adj = (rng.random((g, g, 18)) < 0.5).astype(np.int64) << np.arange(18)
+    adj = np.where(exists, adj.sum(axis=2) | SELF_BIT, 0).astype(np.int64)
+    feat = rng.integers(0, 1 << c.bits_in, size=(g, g, c.in_dim)).astype(np.int64)
+    return Channel(0, index, adj, np.where(exists[..., None], feat, 0))
+
+
+@cocotb.test
+async def conv_skip_edges(dut):
+    """Channels for the skip path: only the last vertex present (every vertex before it
+    skipped), only the first one (the sweep ends on an absent last vertex), a checkerboard
+    (skip / no skip every vertex), alternating rows, then empty; with record stalls (20 %,
+    up to 12 cycles). Every record, and the exact busy cycles of each channel."""
+    tb = ConvTB(dut)
+    for c in tb.convs:
+        c.out_stall, c.out_burst = 0.2, 12
+    await tb.start()
+    chains = []
+    for c in tb.convs:
+        g = c.g
+        yy, xx = np.mgrid[0:g, 0:g]
+        pats = [(yy == g - 1) & (xx == g - 1), (yy == 0) & (xx == 0), (xx + yy) % 2 == 0,
+                yy % 2 == 1, np.zeros((g, g), bool)]
+        chains.append([_pattern_channel(c, c.rng, e, n) for n, e in enumerate(pats)])
+    await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
+    for c, chans in zip(tb.convs, chains):
+        # a stalled record adds its stall cycles: compare only the stall-free lower bound
+        want = [c.busy_want(ch) for ch in chans]
+        assert all(b >= w for b, w in zip(c.busy, want)) and len(c.busy) == len(want), \
+            f"#{c.i} (skip {c.skip}): busy {c.busy}, want >= {want}"
+        if c.skip:
+            dense = c.sweep + PIPE_OVERHEAD
+            assert c.busy[0] < dense and c.busy[-1] == want[-1], \
+                f"#{c.i}: skip did not shorten the sweep: {c.busy}"
 
 
 @cocotb.test
@@ -184,7 +257,8 @@ async def conv_backpressure(dut):
     for c in tb.convs:
         c.out_stall, c.out_burst, c.close_stall = 0.3, 40, 0.7
     await tb.start()
-    await tb.all([c.run(c.chain(["full", "random", "border", "random"])) for c in tb.convs])
+    await tb.all([c.run(c.chain(["full", "random", "border", "sparse", "random"]))
+                  for c in tb.convs])
     for c in tb.convs:
         assert int(c.sig("overrun_cnt_o").value) == 0
 
@@ -226,6 +300,85 @@ async def conv_pipeline_channels(dut):
     await tb.all(jobs)
 
 
+async def _slow_producer(c: "Conv", chans, row_gap: tuple[int, int]) -> list[bool]:
+    """The TB as a row-overlap producer: per channel open it right after the previous close
+    (p_open, p_open_first), write it row by row, raise p_rows after each row (after a random
+    gap of row_gap cycles), then close it (waiting for close_ready) and drop p_open with the
+    close. Returns per channel whether the conv had started it before its close handshake
+    (n+1 sweep starts by then; without the early start it would be n)."""
+    from cocotb.triggers import FallingEdge as FE
+    g, clk = c.g, c.tb.clk
+    started = []
+    for n, ch in enumerate(chans):
+        words = channel_words(ch, c.bits_in)      # block W is free right after a close
+        await FE(clk)
+        c.sig("p_rows_i").value = 0
+        c.sig("p_open_first_i").value = int(is_first(chans, n))
+        c.sig("p_open_i").value = 1
+        for y in range(g):
+            await c.loader.write({a: w for a, w in words.items() if a // g == y})
+            await c.tb.cycles(c.prng.randint(*row_gap))
+            await FE(clk)
+            c.sig("p_rows_i").value = y + 1
+        await c.loader.close(is_first(chans, n), polite=True)
+        c.sig("p_open_i").value = 0                 # same falling edge as close_valid
+        c.sig("p_open_first_i").value = 0
+        started.append(c.rises == n + 1)
+    return started
+
+
+@cocotb.test
+async def conv_overlap_rows(dut):
+    """OVERLAP instances behind a slow producer that reports its rows: the conv starts each
+    channel while it is being written (before its close), reads only complete rows (every
+    read checked against ch_rows), ends only after the close, and every record and close is
+    exact; record stalls (20 %, up to 12 cycles) on top. Non-overlap instances sit idle.
+    EFGCN_CONV_DEBUG=1 logs the conv's counters at a bad read."""
+    from cocotb.triggers import FallingEdge as FE, ReadOnly
+    tb = ConvTB(dut)
+    ovs = [c for c in tb.convs if c.overlap]
+    assert ovs, "no OVERLAP instance in this set"
+    for c in ovs:
+        c.out_stall, c.out_burst = 0.2, 12
+    await tb.start()
+    errors: list = []
+
+    async def check_reads(c):
+        # sample rd/addr/rows in the cycle of the read (before the edge that takes it)
+        g = c.g
+        rd, addr, rows = (getattr(dut, f"{n}_{c.i}") for n in ("c_rd", "c_addr", "ch_rows"))
+        oob = getattr(dut, f"u_conv_{c.i}").oob0        # a neighbour outside the grid: the
+        while True:                                     # address wraps, its data is unused
+            await FE(tb.clk)
+            await ReadOnly()
+            if int(rd.value) and not int(oob.value) and int(addr.value) // g >= int(rows.value):
+                errors.append((c.i, get_sim_time("ns"), int(addr.value) // g,
+                               int(rows.value)))
+                if os.environ.get("EFGCN_CONV_DEBUG"):
+                    u = getattr(dut, f"u_conv_{c.i}")
+                    names = ("x_q", "y_q", "g_q", "e_q", "xi", "yi", "ei", "skip_v", "state_q",
+                             "v_q", "en", "in_rows_i")
+                    tb.log.info("bad read %s: %s", errors[-1],
+                                {n: str(getattr(u, n).value) for n in names})
+
+    async def one(c):
+        chans = c.chain(["random", "full", "sparse", "random", "border"], seg_every=4)
+        c.expect(chans)
+        mon = cocotb.start_soon(check_reads(c))
+        started = await _slow_producer(c, chans, (0, 2 * c.g * c.cpv))
+        for _ in range(400):
+            if not c.sb.expected:
+                break
+            await Timer(100 * CLK_PERIOD_NS, unit="ns")
+        await tb.cycles(20)
+        mon.kill()
+        c.sb.finish()
+        assert all(started), f"#{c.i}: a channel was not started before its close: {started}"
+        assert int(c.sig("overrun_cnt_o").value) == 0
+    await tb.all([one(c) for c in ovs])
+    assert not errors, f"reads of incomplete rows (inst, ns, row, rows): {errors[:5]}"
+
+
 @cocotb.test(skip="EFGCN_BENCH_OUT" not in os.environ)
 async def conv_bench(dut):
     """scripts/bench_sync_half.py: busy cycles of a full and of an empty channel per
@@ -233,7 +386,8 @@ async def conv_bench(dut):
     tb = ConvTB(dut)
     await tb.start()
     await tb.all([c.run(c.chain(["full", "empty"])) for c in tb.convs])
-    rows = [{"config": c.config, "layer": c.layer, "m": c.m, "size": c.g, "dim": c.dim,
+    rows = [{"config": c.config, "layer": c.layer, "m": c.m, "skip": c.skip, "size": c.g,
+             "dim": c.dim,
              "in_dim": c.in_dim, "busy_cycles": c.busy, "records": c.sb.compared}
             for c in tb.convs]
     Path(os.environ["EFGCN_BENCH_OUT"]).write_text(json.dumps(rows, indent=2) + "\n")
@@ -247,27 +401,37 @@ RTL = ROOT / "rtl" / "sv"
 RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.sv",
              "u_sync_conv.sv"]
 
-# (config, layer, m) side by side in one build: every m in {1, 2, 4, 8, 16} that divides a
-# dim of 8 or 16, every layer, 8- and 6-bit
+# (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
+# divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep
 SETS = {
     "all": [("tiny-32", 2, 1), ("tiny-32", 3, 2), ("tiny-32", 4, 4), ("tiny-32", 5, 8),
             ("tiny-64", 2, 2), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-64", 4, 2),
             ("tiny-64", 5, 8), ("tiny-64", 5, 1),
-            ("tiny-32+6bit", 2, 8), ("tiny-32+6bit", 5, 1)],
-    "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32+6bit", 4, 4)],
+            ("tiny-32+6bit", 2, 8), ("tiny-32+6bit", 5, 1),
+            ("tiny-32", 2, 1, 1), ("tiny-32", 3, 4, 1), ("tiny-64", 4, 2, 1),
+            ("tiny-64", 5, 8, 1), ("tiny-32+6bit", 3, 1, 1),
+            ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
+    "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
+    "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32+6bit", 4, 4),
+              ("tiny-32", 3, 2, 1, 1)],
 }
 
 
-def instances(spec: str) -> list[tuple[str, int, int]]:
-    """A named set, or a configuration name: its four sync layers with its own m."""
+def instances(spec: str) -> list[tuple[str, int, int, int]]:
+    """A named set, or a configuration name: its four sync layers with its own m (and its
+    skip_empty schedule)."""
     if spec in SETS:
-        return SETS[spec]
+        return [(*t, 0, 0, 0)[:5] for t in SETS[spec]]
     cfg = make_config(spec)
-    return [(spec, lyr, cfg.m(lyr)) for lyr in (2, 3, 4, 5)]
+    return [(spec, lyr, cfg.m(lyr), int(cfg.skip_empty), int(cfg.overlap and lyr > 2))
+            for lyr in (2, 3, 4, 5)]
 
 
 def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
-    return [f"input  wire logic [{aw - 1}:0] p_addr_i_{i}", f"input  wire logic p_we_i_{i}",
+    rw = (2 ** (aw // 2)).bit_length()                    # $clog2(G + 1)
+    return [f"input  wire logic p_open_i_{i}", f"input  wire logic p_open_first_i_{i}",
+            f"input  wire logic [{rw - 1}:0] p_rows_i_{i}",
+            f"input  wire logic [{aw - 1}:0] p_addr_i_{i}", f"input  wire logic p_we_i_{i}",
             f"input  wire logic [{wi - 1}:0] p_wdata_i_{i}",
             f"input  wire logic close_valid_i_{i}", f"output logic close_ready_o_{i}",
             f"input  wire logic close_first_i_{i}", f"output logic out_valid_o_{i}",
@@ -279,7 +443,7 @@ def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
             f"output logic overrun_o_{i}", f"output logic [31:0] overrun_cnt_o_{i}"]
 
 
-def _instance(i: int, config: str, layer: int, m: int, seed: int) -> str:
+def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed: int) -> str:
     from efgcn.hwgen import _packed, weight_rom_text
     cfg, qp = golden_params(config, seed)
     lp = qp.layers[layer - 1]
@@ -291,11 +455,15 @@ def _instance(i: int, config: str, layer: int, m: int, seed: int) -> str:
     if not wfile.exists() or wfile.read_text() != text:
         wfile.write_text(text)
     return f"""
-  // instance {i}: {config} conv{layer}, m = {m}
-  logic ch_valid_{i}, ch_first_{i}, ch_done_{i}, c_rd_{i};
+  // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}
+  logic ch_valid_{i}, ch_first_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
   logic [{aw - 1}:0] c_addr_{i};
   logic [{wi - 1}:0] c_cur_{i}, c_prev_{i}, p_rdata_{i};
-  feature_mem #(.DEPTH({g * g}), .WIDTH({wi}), .STYLE("block")) u_fm_{i} (
+  logic [{g.bit_length() - 1}:0] ch_rows_{i}, rows_{i};
+  feature_mem #(.DEPTH({g * g}), .WIDTH({wi}), .STYLE("block"), .OVERLAP(1'b{ov}),
+    .ROWS({g})) u_fm_{i} (
+    .p_open_i(p_open_i_{i}), .p_open_first_i(p_open_first_i_{i}), .p_rows_i(p_rows_i_{i}),
+    .ch_rows_o(ch_rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .p_addr_i(p_addr_i_{i}), .p_rd_i(1'b0),
     .p_rdata_o(p_rdata_{i}), .p_we_i(p_we_i_{i}), .p_wdata_i(p_wdata_i_{i}),
     .close_valid_i(close_valid_i_{i}), .close_ready_o(close_ready_o_{i}),
@@ -307,14 +475,16 @@ def _instance(i: int, config: str, layer: int, m: int, seed: int) -> str:
     .BITS_IN({cfg.bits[layer - 2]}), .BITS({cfg.bits[layer - 1]}), .M({m}),
     .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),
     .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), .POS(18'h{_packed(lp.pos_code, 9):05x}),
-    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}")) u_conv_{i} (
+    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP(1'b{skip}),
+    .OVERLAP(1'b{ov})) u_conv_{i} (
+    .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
     .in_done_o(ch_done_{i}), .rd_o(c_rd_{i}), .rd_addr_o(c_addr_{i}), .rd_cur_i(c_cur_{i}),
     .rd_prev_i(c_prev_{i}), .out_valid_o(out_valid_o_{i}), .out_ready_i(out_ready_i_{i}),
     .out_addr_o(out_addr_o_{i}), .out_adj_o(out_adj_o_{i}), .out_feat_o(out_feat_o_{i}),
     .close_valid_o(oclose_valid_o_{i}), .close_ready_i(oclose_ready_i_{i}),
     .close_first_o(oclose_first_o_{i}), .busy_o(busy_o_{i}));
-  assign unused_{i} = ^p_rdata_{i};
+  assign unused_{i} = ^{{p_rdata_{i}, open_{i}, open_first_{i}, rows_{i}}};
 """
 
 
@@ -323,13 +493,13 @@ def harness(spec: str, seed: int) -> Path:
     instance's configuration and random_params seed) and return its path."""
     insts = instances(spec)
     ports, body = [], []
-    for i, (config, layer, m) in enumerate(insts):
+    for i, (config, layer, m, skip, ov) in enumerate(insts):
         gen_sources(config, seed)                 # weight files (and packages) of the config
         cfg = make_config(config)
         g = cfg.size(layer)
         ports += _ports(i, 2 * (g.bit_length() - 1), 18 + cfg.bits[layer - 2] * cfg.in_dim(layer),
                         cfg.bits[layer - 1] * cfg.dim(layer))
-        body.append(f"  logic unused_{i};" + _instance(i, config, layer, m, seed))
+        body.append(f"  logic unused_{i};" + _instance(i, config, layer, m, skip, ov, seed))
     text = "\n".join([
         "// GENERATED by tb/cocotb/test_u_sync_conv.py: feature_mem + u_sync_conv instances",
         "`resetall", "`timescale 1ns / 1ps", "`default_nettype none",
@@ -365,7 +535,7 @@ ICARUS_DEFAULT = "conv_mixed_channels,conv_overrun"
 @pytest.mark.parametrize("sim,spec,tests", [
     ("verilator", "all", None),
     pytest.param("icarus", "small", ICARUS_DEFAULT, marks=pytest.mark.icarus),
-    pytest.param("icarus", "small", "conv_backpressure,conv_pipeline_channels",
+    pytest.param("icarus", "small", "conv_backpressure,conv_pipeline_channels,conv_overlap_rows",
                  marks=[pytest.mark.icarus, pytest.mark.slow]),
 ])
 def test_u_sync_conv(sim, spec, tests):

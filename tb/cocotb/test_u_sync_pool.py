@@ -9,7 +9,10 @@ OR-ed, contracts §8; the final pool's words hold features only), and the first 
 Channels: random (all 18 adjacency bits random), empty, full (every vertex and adjacency
 bit), border ring, sparse; segment starts on group boundaries; a slow consumer (the pool
 holds the group's last close: back-pressure, overrun counted, data exact); a segment start
-off a group boundary raises the sticky align_err_o.
+off a group boundary raises the sticky align_err_o. pool_progress: the row-overlap
+outputs (open_o, open_first_o, rows_o) from the conv's progress driven with the records:
+open only in a group's last input channel, no output row reported complete while a write
+to it is still to come (checked at every memory write), all rows at the output close.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ import cocotb
 import numpy as np
 import pytest
 from cocotb.triggers import FallingEdge, ReadOnly, Timer
+from cocotb.utils import get_sim_time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
 from efgcn_tb.channels import (feat_word, make_config, random_channel,  # noqa: E402
@@ -65,8 +69,10 @@ class PoolTB(TB):
         self.sb = Scoreboard(f"u_sync_pool[{self.spec}] cells", self.log)
         self.gap = 0.0
         self.consumer_delay = 0
+        self.progress = False           # drive s_open/s_open_first/s_rows as a conv does
         for n in ("s_valid_i", "s_addr_i", "s_adj_i", "s_feat_i", "s_close_valid_i",
-                  "s_close_first_i", "ch_done_i", "c_rd_i", "c_addr_i"):
+                  "s_close_first_i", "ch_done_i", "c_rd_i", "c_addr_i", "s_open_i",
+                  "s_open_first_i", "s_rows_i"):
             getattr(dut, n).value = 0
 
     def chans(self, kinds: list[str], seg_every_groups: int = 0, **kw):
@@ -100,21 +106,30 @@ class PoolTB(TB):
     async def drive(self, chans, first_flags=None):
         d = self.dut
         for n, ch in enumerate(chans):
+            first = (ch.index == 0) if first_flags is None else first_flags[n]
+            if self.progress:                  # the conv opens its output channel
+                await FallingEdge(self.clk)
+                d.s_open_i.value, d.s_open_first_i.value, d.s_rows_i.value = 1, int(first), 0
             for addr, adj, feat in ch.records():
                 while self.prng.random() < self.gap:
                     await FallingEdge(self.clk)
                     d.s_valid_i.value = 0
                 await FallingEdge(self.clk)
+                if self.progress:              # rows before this record's row are complete
+                    d.s_rows_i.value = addr // self.g
                 d.s_valid_i.value, d.s_addr_i.value, d.s_adj_i.value = 1, addr, adj
                 d.s_feat_i.value = feat_word(feat, self.bits)
                 await self._handshake(d.s_ready_o)
                 d.s_valid_i.value = 0
             await FallingEdge(self.clk)
             d.s_valid_i.value = 0
-            first = (ch.index == 0) if first_flags is None else first_flags[n]
+            if self.progress:
+                d.s_rows_i.value = self.g
             d.s_close_valid_i.value, d.s_close_first_i.value = 1, int(first)
             await self._handshake(d.s_close_ready_o)
             d.s_close_valid_i.value = d.s_close_first_i.value = 0
+            if self.progress:                  # closed: the conv is idle until its next sweep
+                d.s_open_i.value = d.s_open_first_i.value = d.s_rows_i.value = 0
 
     async def _handshake(self, ready):
         """Hold the beat until `ready` (sampled settled); return on the falling edge after
@@ -201,6 +216,45 @@ async def pool_slow_consumer(dut):
     await tb.run(tb.chans(kinds))
     assert int(dut.overrun_o.value) == 1 and int(dut.overrun_cnt_o.value) >= 1
     assert int(dut.align_err_o.value) == 0
+
+
+@cocotb.test
+async def pool_progress(dut):
+    """Row overlap: with the conv's progress driven alongside its records (random gaps),
+    at every cycle open_o = the conv sweeps a group's last input channel, open_first_o = the
+    group's first flag, rows_o = 0 otherwise; at every memory write of output row yo,
+    rows_o <= yo (no row reported complete before its last write); at each output close
+    rows_o = SIZE/FACTOR. Cells and first flags exact as in the other tests."""
+    from cocotb.triggers import ReadOnly as RO
+    tb = PoolTB(dut)
+    tb.gap, tb.progress = 0.3, True
+    kinds = (KINDS * (1 + (3 * tb.f) // len(KINDS)))[:3 * tb.f]
+    chans = tb.chans(kinds, seg_every_groups=2)
+    bad = []
+    state = {"n": 0, "max_rows": 0}
+    u = dut.u_pool
+
+    async def watch():
+        while True:
+            await FallingEdge(tb.clk)
+            await RO()
+            opened, rows = int(dut.open_o.value), int(dut.rows_o.value)
+            tpos = int(u.tpos_q.value)
+            if opened != (int(dut.s_open_i.value) and tpos == tb.f - 1) or (rows and not opened):
+                bad.append(("open", get_sim_time("ns"), opened, rows, tpos))
+            if opened and int(dut.open_first_o.value) != int(u.gfirst_q.value if tb.f > 1
+                                                              else dut.s_open_first_i.value):
+                bad.append(("first", get_sim_time("ns")))
+            if int(u.mem_we_o.value) and rows > int(u.mem_addr_o.value) // tb.go:
+                bad.append(("rows", get_sim_time("ns"), rows, int(u.mem_addr_o.value)))
+            if int(u.close_valid_o.value) and opened and rows != tb.go:
+                bad.append(("close", get_sim_time("ns"), rows))
+            state["max_rows"] = max(state["max_rows"], rows)
+    mon = cocotb.start_soon(watch())
+    await tb.run(chans)
+    mon.kill()
+    assert not bad, f"progress errors: {bad[:5]}"
+    assert state["max_rows"] == tb.go, f"rows_o never reached {tb.go}: {state}"
 
 
 @cocotb.test

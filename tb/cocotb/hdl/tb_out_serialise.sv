@@ -39,6 +39,7 @@ module tb_out_serialise #(
     .clk_i(clk_i), .rst_i(rst_i), .p_addr_i(p_addr_i), .p_rd_i(1'b0), .p_rdata_o(p_rdata),
     .p_we_i(p_we_i), .p_wdata_i(p_wdata_i), .close_valid_i(close_valid_i),
     .close_ready_o(close_ready_o), .close_first_i(close_first_i), .ch_valid_o(ch_valid),
+    .p_open_i(1'b0), .p_open_first_i(1'b0), .p_rows_i('0), .ch_rows_o(),
     .ch_first_o(ch_first), .ch_done_i(ch_done), .c_rd_i(c_rd), .c_addr_i(c_addr),
     .c_cur_o(c_cur), .c_prev_o(c_prev), .init_o(init_o), .init_err_o(init_err_o),
     .overrun_o(overrun_o), .overrun_cnt_o(overrun_cnt_o));
