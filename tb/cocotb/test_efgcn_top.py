@@ -589,6 +589,23 @@ async def soak(dut):
     tb.sb.finish()
 
 
+def watch_busy(dut, tb) -> dict[int, list[int]]:
+    """Start monitors of conv2..5's busy_o (probes build): per layer the lengths in cycles of
+    its busy pulses (one per channel sweep), appended as they end."""
+    busy = {lyr: [] for lyr in (2, 3, 4, 5)}
+
+    async def watch(lyr):
+        sig = getattr(dut, f"u_conv{lyr}").busy_o
+        while True:
+            await RisingEdge(sig)
+            t0 = tb.now()
+            await FallingEdge(sig)
+            busy[lyr].append(tb.now() - t0)
+    for lyr in busy:
+        cocotb.start_soon(watch(lyr))
+    return busy
+
+
 @cocotb.test(skip=os.environ.get("EFGCN_TOP_BENCH_OUT") is None)
 async def bench(dut):
     """Not a check but the measurements of scripts/bench_top.py (EFGCN_TOP_BENCH_OUT = JSON):
@@ -604,17 +621,7 @@ async def bench(dut):
     ch_us = cfg.tick_us * 4
     res = {"config": cfg.name, "ii": cfg.ii, "clock_hz": cfg.clock_hz, "cpo": cpo}
     # -- busy pulses of every sync conv
-    busy = {lyr: [] for lyr in (2, 3, 4, 5)}
-
-    async def watch(lyr):
-        sig = getattr(dut, f"u_conv{lyr}").busy_o
-        while True:
-            await RisingEdge(sig)
-            t0 = tb.now()
-            await FallingEdge(sig)
-            busy[lyr].append(tb.now() - t0)
-    for lyr in busy:
-        cocotb.start_soon(watch(lyr))
+    busy = watch_busy(dut, tb)
 
     # -- 1. sustained throughput: events inside one channel, back to back
     n_tp = int(os.environ.get("EFGCN_TOP_BENCH_TP", str(max(600, 2 * cfg.fifo_depth + 400))))
@@ -777,17 +784,7 @@ async def latency_bench(dut):
     ch_us = cfg.tick_us * 4
     per_us = ch_us * cpo
     t_last = int(-(-(ch_us * (cpo - 1)) // 1))         # start of the period's last channel
-    busy = {lyr: [] for lyr in (2, 3, 4, 5)}
-
-    async def watch(lyr):
-        sig = getattr(dut, f"u_conv{lyr}").busy_o
-        while True:
-            await RisingEdge(sig)
-            t0 = tb.now()
-            await FallingEdge(sig)
-            busy[lyr].append(tb.now() - t0)
-    for lyr in busy:
-        cocotb.start_soon(watch(lyr))
+    busy = watch_busy(dut, tb)
     adv = lambda t: packing.pack_input([packing.KIND_ADVANCE], [t], [0], [0], [0])  # noqa: E731
     out = {"config": cfg.name, "skip_empty": cfg.skip_empty, "overlap": cfg.overlap,
            "clock_hz": cfg.clock_hz, "cases": []}
