@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -46,7 +47,8 @@ def log(msg: str) -> None:
 
 
 def paper_ms(config: str) -> float | None:
-    p = PAPER_MS.get(config)
+    """The paper's PL latency of the preset (a -m<k> variant compares with its preset)."""
+    p = PAPER_MS.get(re.sub(r"-m\d+$", "", config))
     return min(p) if isinstance(p, tuple) else p        # the lower value: the harder ratio
 
 

@@ -20,7 +20,6 @@ import json
 import math
 import os
 import random
-import re
 import sys
 from collections import namedtuple
 from pathlib import Path
@@ -648,7 +647,8 @@ ICARUS = ["random_stream/src=random/sink=random", "borders_corners", "reset_mid_
 def select_tests(names=None, exclude=SLOW_ONLY) -> str:
     """A COCOTB_TEST_FILTER regex: the named tests, or every test but `exclude`."""
     if names:
-        return r"\.(" + "|".join(re.escape(n) for n in names) + ")$"
+        from efgcn_tb.runner import exact_test_filter
+        return exact_test_filter(names)
     return r"\.(?!(" + "|".join(exclude) + r")$)[^.]+$"
 
 

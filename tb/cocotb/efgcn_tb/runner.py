@@ -80,13 +80,14 @@ def _tag(parameters: dict, config: str | None, waves: bool) -> str:
     return tag + ("-waves" if waves else "")
 
 
-def _exact_filter(testcase: str | None) -> str | None:
-    """COCOTB_TEST_FILTER for a comma list of test names, matched whole: cocotb_tools'
-    own `testcase=` matches name suffixes, so "bench" would also run "latency_bench"."""
+def exact_test_filter(testcase) -> str | None:
+    """COCOTB_TEST_FILTER for test names (a comma list or a sequence), each matched whole:
+    cocotb_tools' own `testcase=` matches name suffixes, so "bench" would also run
+    "latency_bench"."""
     if not testcase:
         return None
-    names = [n.strip() for n in testcase.split(",") if n.strip()]
-    return r"\.(" + "|".join(re.escape(n) for n in names) + ")$"
+    names = testcase.split(",") if isinstance(testcase, str) else list(testcase)
+    return r"\.(" + "|".join(re.escape(n.strip()) for n in names if n.strip()) + ")$"
 
 
 def run(module: str, sources: list, test_module: str, sim: str = "verilator",
@@ -137,7 +138,7 @@ def run(module: str, sources: list, test_module: str, sim: str = "verilator",
                      timescale=TIMESCALE, waves=waves)
         runner.test(test_module=test_module, hdl_toplevel=toplevel, build_dir=build_dir,
                     test_dir=build_dir, results_xml=str(results), extra_env=env, waves=waves,
-                    timescale=TIMESCALE, seed=seed, test_filter=_exact_filter(testcase))
+                    timescale=TIMESCALE, seed=seed, test_filter=exact_test_filter(testcase))
     except SystemExit as e:  # cocotb_tools exits on a simulator crash and, under pytest, on fails
         exit_code = e.code
         if not results.is_file():
