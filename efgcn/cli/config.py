@@ -1,8 +1,5 @@
-"""`efgcn` command line: one entry point, one sub-command per job."""
+"""`efgcn config`: show a configuration and everything derived from it; list the presets."""
 from __future__ import annotations
-
-import argparse
-import sys
 
 
 def _config_show(args) -> int:
@@ -19,29 +16,9 @@ def _config_list(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="efgcn", description=__doc__)
-    sub = p.add_subparsers(dest="cmd", required=True)
-
+def register(sub) -> None:
     cfg = sub.add_parser("config", help="configurations").add_subparsers(dest="sub", required=True)
     s = cfg.add_parser("show", help="print a configuration and everything derived from it")
     s.add_argument("name")
     s.set_defaults(func=_config_show)
     cfg.add_parser("list", help="list the presets").set_defaults(func=_config_list)
-
-    from efgcn import commands
-    commands.register(sub)
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except (ValueError, KeyError, OSError) as exc:
-        print(f"efgcn: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
