@@ -477,53 +477,19 @@ def _count(name: str, v: np.ndarray, bits: int) -> dict:
 # ---------------------------------------------------------------------------------------------
 # Bundle
 # ---------------------------------------------------------------------------------------------
-def _small_int(a: np.ndarray) -> np.ndarray:
-    for t in (np.int16, np.int32):
-        if a.size == 0 or (a.min() >= np.iinfo(t).min and a.max() <= np.iinfo(t).max):
-            return a.astype(t)
-    return a.astype(np.int64)
-
-
 def write_bundle(imp: Imported, path, wrap: list[dict] | None = None) -> Path:
-    """An ordinary bundle (model/export.py format) holding the imported integers."""
-    from efgcn.model import export as X
-    qp, cfg = imp.params, imp.cfg
-    arrays, layers = {}, []
-    for i, lp in enumerate(qp.layers, start=1):
-        arrays[f"conv{i}_weight"] = lp.weight.astype(np.int16)
-        arrays[f"conv{i}_bias"] = lp.bias.astype(np.int32)
-        layers.append({"name": f"conv{i}", "in_dim": int(lp.weight.shape[1] - 3),
-                       "dim": int(lp.dim), "bits": lp.bits, "mult": lp.mult, "shift": lp.shift,
-                       "zp_in": 0 if i == 1 else qp.zp_in(i), "zp_out": lp.zp_out,
-                       "pos_code": list(lp.pos_code), "dt_code": list(lp.dt_code),
-                       "scale_in": None, "scale_out": None, "scale_w": None})
-    h = qp.head
-    arrays["head_weight"] = _small_int(h.weight)
-    arrays["head_bias"] = _small_int(h.bias)
-    wmax = int(np.abs(h.weight).max(initial=0))
-    blob = X._npz_bytes(arrays)
-    man = {"format": X.FORMAT, "version": X.VERSION, "config": X.config_to_dict(cfg),
-           "classes": imp.classes, "class_names": imp.class_names,
-           "polarity": {"coding": imp.pol_name, "code": list(qp.pol_code)},
-           "zero_point_mode": "relu",
-           "layers": layers,
-           "head": {"in_dim": int(h.weight.shape[1]), "form": h.form,
-                    "bits": max(2, int(wmax).bit_length() + 1), "zp_in": qp.layers[4].zp_out,
-                    "scale_in": None, "scale_w": None, "logit_scale": None},
-           "arrays": {k: {"dtype": str(v.dtype), "shape": list(v.shape)}
-                      for k, v in arrays.items()},
-           "arrays_sha256": hashlib.sha256(blob).hexdigest(),
-           "meta": {"source": "import-reference (the authors' per-layer files)",
-                    "integer_contract": "saturating (ours); the authors' hardware wraps mod "
-                                        "2^b: identical where no message leaves [0, 2^b - 1]",
-                    "files": imp.sources, "head_zp_in_file": imp.head_zp_file,
-                    "head_reversed_classes": imp.reversed_classes, "notes": imp.notes,
-                    "wrap_check": wrap if wrap is not None else wrap_check(qp)}}
-    path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    X._atomic_write(path / X.ARRAYS, blob)
-    X._atomic_write(path / X.MANIFEST, (json.dumps(man, indent=2) + "\n").encode())
-    return path
+    """An ordinary bundle (docs/bundle-format.md) holding the imported integers, written by the
+    one bundle writer (efgcn.bundle.write_bundle). No scales: the authors' files have none."""
+    from efgcn import bundle
+    return bundle.write_bundle(
+        path, imp.cfg, imp.params, polarity_coding=imp.pol_name, classes=imp.classes,
+        class_names=imp.class_names, zero_point_mode="relu",
+        meta={"source": "import-reference (the authors' per-layer files)",
+              "integer_contract": "saturating (ours); the authors' hardware wraps mod "
+                                  "2^b: identical where no message leaves [0, 2^b - 1]",
+              "files": imp.sources, "head_zp_in_file": imp.head_zp_file,
+              "head_reversed_classes": imp.reversed_classes, "notes": imp.notes,
+              "wrap_check": wrap if wrap is not None else wrap_check(imp.params)})
 
 
 def wrap_summary(wrap: list[dict]) -> list[str]:

@@ -14,7 +14,7 @@ from efgcn import import_reference as R
 from efgcn.bench import synthetic_events
 from efgcn.config import get_config
 from efgcn.golden import packing, pipeline
-from efgcn.model.export import bundle_to_hw, load_bundle
+from efgcn.bundle import bundle_to_hw, load_bundle
 from efgcn.runtime import GoldenBackend, Runtime
 
 TINY = get_config("tiny-32")          # dims 8 everywhere, beta 32, 32x32 sensor, TW 3200 us

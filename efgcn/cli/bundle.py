@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 def _model_bundle_info(args) -> int:
-    from efgcn.model.export import load_bundle
+    from efgcn.bundle import load_bundle
     b = load_bundle(args.bundle)
     m = b.manifest
     print(f"bundle {args.bundle}: format {m['format']} v{m['version']}, configuration "
@@ -21,7 +21,7 @@ def _model_bundle_info(args) -> int:
 
 def _model_bundle_hw(args) -> int:
     from efgcn.config import get_config
-    from efgcn.model.export import bundle_to_hw
+    from efgcn.bundle import bundle_to_hw
     cfg = get_config(args.config) if args.config else None
     if cfg is not None and args.sensor:
         from efgcn.events import parse_sensor

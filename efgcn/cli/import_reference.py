@@ -5,7 +5,7 @@ def _import_reference(args) -> int:
     import json
 
     from efgcn import import_reference as R
-    from efgcn.model.export import load_bundle
+    from efgcn.bundle import load_bundle
     try:
         imp = R.import_reference(args.config_dir, args.head_file, args.config, args.constants,
                                  head_form=args.head_form, reversed_classes=args.reversed_classes,

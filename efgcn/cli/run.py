@@ -7,7 +7,7 @@ def _run(args) -> int:
     from efgcn.config import get_config
     from efgcn.golden import quant
     if args.model:
-        from efgcn.model.export import hw_config, load_bundle
+        from efgcn.bundle import hw_config, load_bundle
         b = load_bundle(args.model)
         cfg, warns = hw_config(b, get_config(args.config) if args.config else None)
         params, names = b.params, b.class_names
