@@ -12,6 +12,15 @@ import math
 import re
 from fractions import Fraction
 
+# Widths the RTL's elaboration checks use (mirrored in Config._rtl_problems).
+N_MSG = 30                      # conv1 messages per event: 29 slots + the self loop
+OUT_BEAT_BYTES = 8              # out_serialise: 8 feature codes per 64-bit beat
+ACC_W_MIN, ACC_W_MAX = 33, 96   # u_sc_mac needs >= 33, efgcn_requant accepts <= 96
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be built or cannot meet its real-time budget."""
+
 # Layer widths (conv1..conv5 output features) from the paper's supplementary Table 1.
 VARIANT_DIMS = {
     "s": (16, 32, 32, 32, 32),
@@ -63,8 +72,21 @@ class Config:
     tick_bits: int = 12            # bits of the tick stored in the neighbourhood matrix
     fifo_depth: int = 1024         # input event FIFO
     in_features: int = 1           # conv1 input features (polarity)
+    # Escape hatch for experiments: accept a sync conv that cannot finish a channel within
+    # its period (load > 100 %). Not a field (bundles and equality ignore it); kept by replace().
+    allow_overload: dataclasses.InitVar[bool] = False
 
-    def __post_init__(self):
+    def __post_init__(self, allow_overload: bool = False):
+        object.__setattr__(self, "_allow_overload", bool(allow_overload))
+        errs = self._field_problems()
+        if not errs:
+            errs = self._rtl_problems()
+            if not errs and not allow_overload:
+                errs = self.overloads()
+        if errs:
+            raise ConfigError(f"config {self.name!r}: " + "; ".join(errs))
+
+    def _field_problems(self) -> list[str]:
         errs = []
         if self.beta < 32 or self.beta & (self.beta - 1):
             errs.append(f"beta must be a power of two >= 32, got {self.beta}")
@@ -86,8 +108,80 @@ class Config:
             for layer, m in zip(SYNC_LAYERS, self.m_override):
                 if m < 1 or self.dims[layer - 1] % m:
                     errs.append(f"m for conv{layer} must divide {self.dims[layer - 1]}, got {m}")
-        if errs:
-            raise ValueError(f"config {self.name!r}: " + "; ".join(errs))
+        return errs
+
+    def _rtl_problems(self) -> list[str]:
+        """The RTL's elaboration checks ($fatal in rtl/sv/*.sv) on the values hwgen emits, so
+        that no accepted configuration stops an RTL build. Checks on quantised parameters
+        (MULT, SHIFT, ZP, position codes) belong to the bundle, not here."""
+        errs = []
+        bw = self.log2_beta
+        # u_gg_normalise: tick counter wider than the stored tick and the channel index
+        tw_w = self.time_window_us.bit_length()            # $clog2(TW + 1)
+        q_w = 32 + bw - tw_w + 1
+        if q_w + 2 <= self.tick_bits or q_w <= bw - 4:
+            errs.append(f"time window {self.time_window_us} us leaves a {q_w + 2}-bit tick "
+                        f"counter in u_gg_normalise, not wider than tick_bits {self.tick_bits} "
+                        f"and the channel index; use a shorter window")
+        if self.time_window_us >= 2 ** 31 // 3:
+            errs.append("time window must be below 715,827,882 us (3*TW is a 32-bit SV int)")
+        # u_gg_edges: a banked NM schedule with a power-of-two bank count below BETA
+        from efgcn.nm_schedule import schedule      # lazy: nm_schedule imports this module
+        try:
+            nb = schedule(self.ii).banks
+            if nb & (nb - 1) or nb >= self.beta:
+                errs.append(f"ii {self.ii}: {nb} NM banks, needs a power of two below beta")
+        except ValueError as exc:
+            errs.append(str(exc))
+        # u_async_conv: one input feature, 1..30 matrix units
+        if self.in_features != 1:
+            errs.append(f"conv1 takes one input feature (polarity), got in_features "
+                        f"{self.in_features}")
+        if not 1 <= (N_SLOTS + self.ii) // self.ii <= N_MSG:
+            errs.append(f"ii {self.ii} gives {(N_SLOTS + self.ii) // self.ii} conv1 units, "
+                        f"needs 1..{N_MSG}")
+        # u_ac_unit, u_sc_mac, efgcn_requant: accumulator widths
+        for layer in range(1, 6):
+            need = (2 ** 31 + (self.in_dim(layer) + 3) * 255 * 255).bit_length() + 1
+            if not max(need, ACC_W_MIN) <= self.acc_bits(layer) <= ACC_W_MAX:
+                errs.append(f"conv{layer} needs a {self.acc_bits(layer)}-bit accumulator, the "
+                            f"RTL takes {max(need, ACC_W_MIN)}..{ACC_W_MAX}")
+        # u_sync_conv / u_sync_pool / feature_mem: power-of-two grids, pools below the grid
+        for layer in SYNC_LAYERS:
+            g = self.size(layer)
+            if g < 2 or g & (g - 1):
+                errs.append(f"conv{layer}: graph size {g} must be a power of two >= 2")
+        if not 1 <= self.p_out < self.size(5):
+            errs.append(f"final pool {self.p_out} must be below the conv5 graph size "
+                        f"{self.size(5)}")
+        # out_serialise: whole 64-bit beats of 8-bit codes
+        d5 = self.dim(5)
+        if d5 < OUT_BEAT_BYTES or d5 % OUT_BEAT_BYTES:
+            errs.append(f"conv5 width (DIM5) {d5} must be a multiple of {OUT_BEAT_BYTES}: "
+                        f"out_serialise sends {OUT_BEAT_BYTES} codes per 64-bit beat")
+        return errs
+
+    def overloads(self) -> list[str]:
+        """The sync convs that cannot finish a dense channel within their period (the paper's
+        budget rule on the sweep cost, 9*dim/m*SIZE^2 <= delta_T; the -overlap schedule's busy
+        may exceed delta_T by its two-row lag and still keep up, so busy is not the rule)."""
+        out = []
+        for layer in SYNC_LAYERS:
+            dt, dim, g = self.delta_t_cycles(layer), self.dim(layer), self.size(layer)
+            m = self._m_or_none(layer)
+            if m is None:                # derived m and even m = dim is too slow
+                m = dim
+            sweep = self.sweep_cycles(layer, m)
+            if sweep <= dt:
+                continue
+            fits = [k for k in range(m + 1, dim + 1)
+                    if dim % k == 0 and self.sweep_cycles(layer, k) <= dt]
+            hint = (f"use m >= {fits[0]} (a divisor of {dim}) or a longer window" if fits
+                    else "no m fits; use a longer window or a smaller beta")
+            load = f"{100 * sweep / dt:,.1f} %" if dt else "infinite"
+            out.append(f"conv{layer} needs 9*dim/m*SIZE^2 = 9*{dim}/{m}*{g}^2 = {sweep:,} "
+                       f"cycles per channel, delta_T is {dt:,} cycles ({load} load); {hint}")
+        return out
 
     # ---- graph geometry ----------------------------------------------------------------
     @property
@@ -146,12 +240,23 @@ class Config:
         for m in range(1, dim + 1):
             if dim % m == 0 and self.sweep_cycles(layer, m) <= self.delta_t_cycles(layer):
                 return m
-        raise ValueError(f"{self.name}: conv{layer} cannot meet its budget with any m")
+        raise ConfigError(f"config {self.name!r}: conv{layer} cannot meet its budget with any m")
 
-    def m(self, layer: int) -> int:
+    def _m_or_none(self, layer: int) -> int | None:
         if self.m_override is not None:
             return self.m_override[SYNC_LAYERS.index(layer)]
-        return self.budget_m(layer)
+        try:
+            return self.budget_m(layer)
+        except ConfigError:
+            return None
+
+    def m(self, layer: int) -> int:
+        m = self._m_or_none(layer)
+        if m is None:
+            if not self._allow_overload:
+                return self.budget_m(layer)         # raises
+            m = self.dim(layer)                      # overloaded on purpose: the fastest m
+        return m
 
     def sweep_us(self, layer: int) -> Fraction:
         return Fraction(self.sweep_cycles(layer) * 1_000_000, self.clock_hz)
@@ -187,6 +292,7 @@ class Config:
 
     # ---- naming ------------------------------------------------------------------------
     def replace(self, **kw) -> "Config":
+        kw.setdefault("allow_overload", self._allow_overload)
         return dataclasses.replace(self, **kw)
 
     def summary_rows(self) -> list[tuple[str, str]]:
@@ -222,7 +328,8 @@ class Config:
                             "cyc/vertex": self.cycles_per_vertex(layer),
                             "sweep [cyc]": self.sweep_cycles(layer),
                             "sweep [us]": f"{float(self.sweep_us(layer)):g}",
-                            "load": f"{self.sweep_cycles(layer) / self.delta_t_cycles(layer):.1%}"})
+                            "load": (f"{self.sweep_cycles(layer) / self.delta_t_cycles(layer):.1%}"
+                                     if self.delta_t_cycles(layer) else "inf")})
             out.append(row)
         return out
 
@@ -242,13 +349,14 @@ class Config:
 
 
 def _preset(variant: str, beta: int, window_ms: int, bits: int = 8,
-            m: int | None = None) -> Config:
+            m: int | None = None, allow_overload: bool = False) -> Config:
     sensor = (128, 128) if beta == 128 else (240, 180)
     name = f"{variant}-{beta}-{window_ms}ms" + (f"-{bits}bit" if bits != 8 else "") + \
         (f"-m{m}" if m else "")
     return Config(name=name, dims=VARIANT_DIMS[variant], beta=beta,
                   time_window_us=window_ms * 1000, sensor_w=sensor[0], sensor_h=sensor[1],
-                  bits=(bits,) * 5, m_override=None if m is None else (m,) * 4)
+                  bits=(bits,) * 5, m_override=None if m is None else (m,) * 4,
+                  allow_overload=allow_overload)
 
 
 PRESETS: dict[str, Config] = {}
@@ -272,10 +380,12 @@ _CUSTOM = re.compile(r"^(?P<v>[sbl])-(?P<beta>\d+)-(?P<tw>\d+)ms(-(?P<bits>[678]
 _SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<overlap>overlap))$")
 
 
-def get_config(name: str) -> Config:
+def get_config(name: str, allow_overload: bool = False) -> Config:
     """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way,
     either followed by schedule suffixes `-ii<N>`, `-skip`, `-overlap` (e.g. `tiny-32-ii4`,
-    `b-128-100ms-skip-overlap`)."""
+    `b-128-100ms-skip-overlap`). Raises ConfigError for a configuration the RTL cannot build
+    or whose sync convs cannot keep up (`allow_overload=True` accepts the latter; see
+    `Config.overloads()`)."""
     base, sched = name, {}
     while (mt := _SCHED_SUFFIX.search(base)) and base not in PRESETS:
         if mt["ii"]:
@@ -290,8 +400,10 @@ def get_config(name: str) -> Config:
         if not mt:
             raise KeyError(f"unknown configuration {name!r}; presets: {', '.join(PRESETS)}")
         cfg = _preset(mt["v"], int(mt["beta"]), int(mt["tw"]), int(mt["bits"] or 8),
-                      int(mt["m"]) if mt["m"] else None)
-    return cfg.replace(name=name, **sched) if sched else cfg
+                      int(mt["m"]) if mt["m"] else None, allow_overload)
+    if sched or allow_overload:
+        cfg = cfg.replace(name=name, allow_overload=allow_overload, **sched)
+    return cfg
 
 
 def format_table(rows: list[dict]) -> str:

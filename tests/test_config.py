@@ -1,9 +1,14 @@
 """Configurations: derived values reproduce the paper's tables (supplementary Tables 2-3)."""
+import dataclasses
+import re
 from fractions import Fraction
+from pathlib import Path
 
 import pytest
 
-from efgcn.config import EDGE_OFFSETS, PRESETS, SELF_SLOT, adj_bit, adj_offset, get_config
+import efgcn.config
+from efgcn.config import (EDGE_OFFSETS, PRESETS, SELF_SLOT, ConfigError, adj_bit, adj_offset,
+                          get_config)
 from efgcn.cli import main
 from efgcn.flops import param_count
 
@@ -108,3 +113,122 @@ def test_schedule_suffixes_follow_any_name():
         get_config("tiny-32-ii1")
     with pytest.raises(KeyError):
         get_config("tiny-32-fast")
+
+
+# ---- configurations that cannot work are refused (issue 13) --------------------------------
+def test_overloaded_config_is_refused_with_layer_and_load():
+    # b-128-10ms: tick 78.125 us, conv2 delta_T = 4 ticks = 312.5 us = 62,500 cycles; with
+    # m = 1 its dense sweep is 9*32*32^2 = 294,912 cycles: 471.9 % (m = 8 is the first
+    # divisor of 32 within 62,500: 36,864). conv4: 9*64*16^2 = 147,456 vs 125,000, 118.0 %.
+    with pytest.raises(ConfigError) as ei:
+        get_config("b-128-10ms-m1")
+    msg = str(ei.value)
+    assert "\n" not in msg and msg.startswith("config 'b-128-10ms-m1': conv2 needs")
+    for text in ("294,912 cycles per channel", "62,500 cycles (471.9 % load)", "m >= 8",
+                 "conv4 needs", "147,456", "125,000 cycles (118.0 % load)", "m >= 2"):
+        assert text in msg, text
+    assert isinstance(ei.value, ValueError)
+    # the derived m takes the budget rule's m = 8, 8, 2, 2 and is accepted
+    assert [get_config("b-128-10ms").m(lyr) for lyr in (2, 3, 4, 5)] == [8, 8, 2, 2]
+    # no m at all: L-256 at 5 ms, conv2 at m = dim still 9*64^2 = 36,864 > 15,625 cycles
+    with pytest.raises(ConfigError, match=r"conv2 needs .*36,864 .*15,625 cycles "
+                                          r"\(235.9 % load\); no m fits"):
+        get_config("l-256-5ms")
+    # the budget is on the sweep cost: one cycle over delta_T is refused, exactly at it is not
+    # tiny-32: conv2 delta_T = 4 ticks of 100 us = 400 us; at 11.52 MHz that is 4,608
+    # cycles, exactly its m = 1 sweep 9*8*8^2 = 4,608; one Hz less gives 4,607
+    tiny = get_config("tiny-32").replace(m_override=(1,) * 4)
+    ok = tiny.replace(clock_hz=11_520_000)
+    assert (ok.delta_t_cycles(2), ok.sweep_cycles(2), ok.overloads()) == (4608, 4608, [])
+    with pytest.raises(ConfigError, match=r"conv2 needs .*= 4,608 cycles per channel, "
+                                          r"delta_T is 4,607 cycles \(100.0 % load\)"):
+        tiny.replace(clock_hz=11_519_999)
+
+
+def test_overload_escape_hatch_is_explicit_and_loud(capsys):
+    cfg = get_config("b-128-10ms-m1", allow_overload=True)
+    assert [p.split(" needs")[0] for p in cfg.overloads()] == ["conv2", "conv3", "conv4", "conv5"]
+    assert cfg.replace(name="x").overloads() == cfg.overloads()          # kept by replace
+    assert get_config("b-128-100ms").overloads() == []
+    assert "allow_overload" not in dataclasses.asdict(cfg)              # not part of bundles
+    with pytest.raises(ConfigError, match="beta"):                      # RTL checks still hold
+        cfg.replace(beta=100)
+    # no m fits: the hatch takes the fastest m (= dim) so the table can still be shown
+    assert get_config("l-256-5ms", allow_overload=True).m(2) == 32
+    assert main(["config", "show", "b-128-10ms-m1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "efgcn: error: config 'b-128-10ms-m1'" in err
+    assert main(["config", "show", "--allow-overload", "b-128-10ms-m1"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err.count("WARNING") == 4 and "OVERLOADED" in cap.err and "471.9 %" in cap.err
+    assert "471.9%" in cap.out                                          # the table's load
+
+
+def test_named_presets_and_schedule_variants_are_accepted():
+    assert len(PRESETS) == 12
+    for name in PRESETS:
+        for suffix in ("", "-ii8", "-ii4", "-skip", "-overlap", "-skip-overlap"):
+            cfg = get_config(name + suffix)
+            assert cfg.overloads() == [], name + suffix
+    # -overlap: conv5 busy exceeds delta_T by the two-row lag (README) but the sweep fits
+    c = get_config("l-256-50ms-overlap")
+    assert c.sweep_cycles(5) == 294_912 and c.delta_t_cycles(5) == 312_500
+
+
+def test_rtl_fatal_checks_are_mirrored():
+    base = get_config("tiny-32")
+    # out_serialise: DIM5 % 8
+    with pytest.raises(ConfigError, match=r"config 'tiny-32': conv5 width \(DIM5\) 12 must be a "
+                                          r"multiple of 8"):
+        base.replace(dims=(8, 8, 8, 8, 12))
+    with pytest.raises(ConfigError, match="DIM5"):
+        base.replace(dims=(8, 8, 8, 8, 4))
+    assert base.replace(dims=(8, 8, 8, 8, 24)).dim(5) == 24
+    # u_async_conv: IN_DIM1 must be 1
+    with pytest.raises(ConfigError, match="one input feature"):
+        base.replace(in_features=2)
+    # u_gg_normalise: TW = 2^28 us at BETA 32: TW_W = 29, ACC_W = 37, Q_W = 9, TCW = 11 bits,
+    # which must exceed TICK_BITS
+    long = base.replace(time_window_us=2 ** 28, tick_bits=10)
+    assert long.tick_bits == 10
+    with pytest.raises(ConfigError, match="11-bit tick counter"):
+        base.replace(time_window_us=2 ** 28, tick_bits=11)
+    # u_gg_normalise: 3*TW in a 32-bit SV int
+    with pytest.raises(ConfigError, match="3\\*TW"):
+        base.replace(time_window_us=800_000_000, tick_bits=3)
+    # u_gg_edges / u_async_conv: II >= 2 (NM schedule and conv1 units)
+    with pytest.raises(ConfigError, match="ii must be"):
+        base.replace(ii=1)
+
+
+# How each RTL elaboration check ($fatal) is kept from firing on an accepted configuration:
+# "config" = a Config check (test above or test_bad_configs_are_refused), "derived" = the
+# value is computed from the configuration in one way that satisfies it, "bundle" = a
+# quantised parameter (the bundle's checks), "local" = a module constant or a testbench
+# parameter, not from the configuration. A new $fatal fails this test until it is classified.
+FATALS = {
+    "efgcn_axil_regs.sv": ["local", "local"],
+    "efgcn_fifo.sv": ["local", "config"],                       # FIFO_DEPTH power of two
+    "efgcn_ram_dp.sv": ["derived", "derived"],
+    "efgcn_requant.sv": ["config", "bundle", "bundle", "config", "bundle"],   # ACC_W, BITS
+    "efgcn_top.sv": ["derived", "derived", "derived"],
+    "feature_mem.sv": ["derived", "derived"],
+    "out_serialise.sv": ["config", "config"],                   # DIM5 % 8, BITS5 (ZP: bundle)
+    "u_ac_unit.sv": ["config", "local"],
+    "u_async_conv.sv": ["config", "config", "config"],          # N_UNITS(II), IN_DIM1, DIM1
+    "u_gg_edges.sv": ["config", "config", "derived", "derived"],
+    "u_gg_nm_ram.sv": ["derived"],
+    "u_gg_normalise.sv": ["config", "derived", "config", "config"],
+    "u_maxpool.sv": ["local", "derived"],
+    "u_mp_rmw.sv": ["derived"],
+    "u_sc_mac.sv": ["derived", "config"],
+    "u_sync_conv.sv": ["config", "config", "config", "bundle", "bundle"],
+    "u_sync_pool.sv": ["config", "config", "local"],
+}
+
+
+def test_every_rtl_fatal_is_classified():
+    rtl = Path(efgcn.config.__file__).resolve().parents[1] / "rtl" / "sv"
+    found = {p.name: len(re.findall(r"\$fatal\s*\(", p.read_text()))
+             for p in sorted(rtl.glob("*.sv")) if "$fatal" in p.read_text()}
+    assert found == {k: len(v) for k, v in FATALS.items()}
