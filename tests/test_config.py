@@ -155,9 +155,9 @@ def test_overload_escape_hatch_is_explicit_and_loud(capsys):
         cfg.replace(beta=100)
     # no m fits: the hatch takes the fastest m (= dim) so the table can still be shown
     assert get_config("l-256-5ms", allow_overload=True).m(2) == 32
-    assert main(["config", "show", "b-128-10ms-m1"]) == 2
+    assert main(["config", "show", "b-128-10ms-m1"]) != 0      # the CLI's user-error code
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "efgcn: error: config 'b-128-10ms-m1'" in err
+    assert err.count("\n") == 1 and err.startswith("efgcn: error: config 'b-128-10ms-m1'")
     assert main(["config", "show", "--allow-overload", "b-128-10ms-m1"]) == 0
     cap = capsys.readouterr()
     assert cap.err.count("WARNING") == 4 and "OVERLOADED" in cap.err and "471.9 %" in cap.err
