@@ -1,27 +1,12 @@
-"""Datasets from local folders (nothing is downloaded): readers, splits, windows, augmentation
-and a cache of built graphs. The protocol is documented in docs/model.md ("Datasets").
+"""Datasets from local folders (nothing is downloaded): splits, windows, augmentation and a
+cache of built graphs. The protocol is documented in docs/model.md ("Datasets").
 
-Readers return efgcn.events arrays (EVENT records, file order, timestamps in µs). The layouts
-follow the formats' own documentation (sources in docs/model.md):
-
-* N-Cars: Prophesee `.dat` (`*_td.dat`). Little-endian. ASCII header lines that start with
-  "% " (keyword, value), then one byte event type (Event2d 0x00 or EventCD 0x0C; external
-  trigger 0x0E is refused) and one byte event size (8), then 8-byte records: `ts u32` (µs),
-  then `w u32` with x = bits 0-13, y = bits 14-27, p = bits 28-31 (0 OFF, 1 ON). A file with no
-  header at all (legacy) has no type/size bytes either.
-* N-Caltech101 (and N-MNIST): `.bin`, 40 bits per event, most significant byte first:
-  bits 39-32 x, 31-24 y, bit 23 polarity (1 ON), bits 22-0 timestamp (µs).
-* CIFAR10-DVS and MNIST-DVS: AEDAT 2.0 (jAER, DVS128 chip class): header lines starting
-  with '#' (the first is the version line "#!AER-DAT2.0"), then big-endian
-  `(address i32, timestamp i32)` pairs, timestamps in µs. DVS128 address: bit 0 the raw
-  polarity, bits 1-7 x_raw, bits 8-14 y_raw, bit 15 an external (sync) event. jAER's DVS128
-  extractor flips the type bit: raw polarity 0 is an ON event (p = 1 − bit 0); external
-  events (bit 15) and special events (bit 31) are not pixel events and are skipped (counted
-  in `stats`). AEDAT 1.0 (16-bit addresses, 6 bytes per event) is read too; 3.x and 4.x are
-  refused with a clear error. Coordinates: `remap="authors"` (default) is the authors'
-  axis remap x = 127 − y_raw, y = 127 − x_raw; "jaer" is jAER's (x = 127 − x_raw, y = y_raw,
-  origin bottom left); "raw" keeps (x_raw, y_raw).
-* synthetic: the project's `.evt` files (efgcn.model.synth).
+The readers of the data sets' own formats (N-Cars Prophesee `.dat`, N-Caltech101 `.bin`,
+CIFAR10-DVS / MNIST-DVS AEDAT 1.0 / 2.0) live in the torch-free `efgcn.events` package
+(`efgcn.events.dataset_formats`, layouts documented there) and are re-exported here; they
+return efgcn.events arrays (EVENT records, file order, timestamps in µs) and raise
+`efgcn.events.EventFileError`. The synthetic data set is the project's `.evt` files
+(efgcn.model.synth).
 """
 from __future__ import annotations
 
@@ -36,179 +21,15 @@ import numpy as np
 
 from efgcn import events as E
 from efgcn.config import Config, get_config
-
-# ---------------------------------------------------------------------------------------------
-# Raw readers
-# ---------------------------------------------------------------------------------------------
-DAT_RECORD = np.dtype([("t", "<u4"), ("w", "<u4")])
-DAT_EVENT2D, DAT_EVENT_CD, DAT_EXT_TRIGGER = 0x00, 0x0C, 0x0E
-AEDAT_REMAPS = ("authors", "jaer", "raw")
+from efgcn.events.dataset_formats import (AEDAT_REMAPS, DAT_EVENT2D, DAT_EVENT_CD,  # noqa: F401
+                                          DAT_EXT_TRIGGER, DAT_RECORD, read_aedat, read_aedat2,
+                                          read_ncaltech_bin, read_prophesee_dat, write_aedat,
+                                          write_aedat2, write_ncaltech_bin, write_prophesee_dat)
 
 
 class DatasetError(ValueError):
-    pass
-
-
-def _events(x, y, t, p) -> np.ndarray:
-    return E.make_events(np.asarray(x, np.int64), np.asarray(y, np.int64),
-                         np.asarray(t, np.int64), np.asarray(p, np.int64))
-
-
-def _header_end(path, data: bytes, mark: bytes) -> tuple[int, list[bytes]]:
-    """Offset of the first byte after the header lines that start with `mark`, and the lines."""
-    pos, lines = 0, []
-    while pos < len(data) and data[pos:pos + len(mark)] == mark:
-        nl = data.find(b"\n", pos)
-        if nl < 0:
-            raise DatasetError(f"{path}: header line at byte {pos} has no newline (truncated "
-                               f"file?)")
-        lines.append(data[pos:nl].rstrip(b"\r"))
-        pos = nl + 1
-    return pos, lines
-
-
-def read_prophesee_dat(path) -> np.ndarray:
-    """Events of a Prophesee .dat file (N-Cars TD recordings)."""
-    data = Path(path).read_bytes()
-    pos, lines = _header_end(path, data, b"% ")
-    if lines:
-        if len(data) - pos < 2:
-            raise DatasetError(f"{path}: no event type / size bytes after the header")
-        ev_type, ev_size = data[pos], data[pos + 1]
-        pos += 2
-        if ev_type not in (DAT_EVENT2D, DAT_EVENT_CD):
-            what = "external trigger" if ev_type == DAT_EXT_TRIGGER else "unknown"
-            raise DatasetError(f"{path}: event type {ev_type} ({what}); only Event2d (0) and "
-                               f"EventCD (12) files hold pixel events")
-        if ev_size != 8:
-            raise DatasetError(f"{path}: event size {ev_size} bytes (type {ev_type}), expected 8")
-    body = len(data) - pos
-    if body % 8:
-        raise DatasetError(f"{path}: {body} data bytes is not a whole number of 8-byte events "
-                           f"(truncated file?)")
-    rec = np.frombuffer(data, DAT_RECORD, count=body // 8, offset=pos)
-    w = rec["w"].astype(np.int64)
-    p = (w >> 28) & 0xF
-    if np.any(p > 1):
-        i = int(np.flatnonzero(p > 1)[0])
-        raise DatasetError(f"{path}: event {i}: polarity field {int(p[i])} (expected 0 or 1)")
-    return _events(w & 0x3FFF, (w >> 14) & 0x3FFF, rec["t"].astype(np.int64), p)
-
-
-def read_ncaltech_bin(path) -> np.ndarray:
-    """Events of an N-Caltech101 (or N-MNIST) .bin file."""
-    raw = np.fromfile(path, np.uint8)
-    if raw.size % 5:
-        raise DatasetError(f"{path}: {raw.size} bytes is not a whole number of 5-byte events "
-                           f"(truncated file?)")
-    r = raw.reshape(-1, 5).astype(np.int64)
-    t = ((r[:, 2] & 0x7F) << 16) | (r[:, 3] << 8) | r[:, 4]
-    return _events(r[:, 0], r[:, 1], t, r[:, 2] >> 7)
-
-
-def read_aedat(path, remap: str = "authors", stats: dict | None = None) -> np.ndarray:
-    """Events of an AEDAT 1.0 / 2.0 DVS128 file (CIFAR10-DVS, MNIST-DVS). `stats`, when a
-    dict, receives the version and the number of skipped external / special events."""
-    if remap not in AEDAT_REMAPS:
-        raise ValueError(f"remap must be one of {AEDAT_REMAPS}")
-    data = Path(path).read_bytes()
-    pos, lines = _header_end(path, data, b"#")
-    version = "2.0"               # no version line: the authors' loaders read 32-bit pairs
-    for ln in lines:
-        m = re.match(rb"#!AER-DAT(\d+(?:\.\d+)?)", ln)
-        if m:
-            version = m.group(1).decode()
-    major = version.split(".")[0]
-    if major not in ("1", "2"):
-        raise DatasetError(f"{path}: AEDAT version {version} is not supported (only 1.0 and 2.0 "
-                           f"address/timestamp files; convert with the dv tools)")
-    body = len(data) - pos
-    size = 6 if major == "1" else 8
-    if body % size:
-        raise DatasetError(f"{path}: {body} data bytes is not a whole number of {size}-byte "
-                           f"AEDAT {version} events (truncated file?)")
-    if major == "1":
-        rec = np.frombuffer(data, np.dtype([("a", ">u2"), ("t", ">i4")]), count=body // 6,
-                            offset=pos)
-    else:
-        rec = np.frombuffer(data, np.dtype([("a", ">u4"), ("t", ">i4")]), count=body // 8,
-                            offset=pos)
-    a, t = rec["a"].astype(np.int64), rec["t"].astype(np.int64)
-    special = ((a >> 15) & 1).astype(bool) | ((a >> 31) & 1).astype(bool)
-    if np.any(t[~special] < 0):
-        raise DatasetError(f"{path}: negative timestamp")
-    if stats is not None:
-        stats.update(version=version, events=int((~special).sum()),
-                     skipped_special=int(special.sum()))
-    a, t = a[~special], t[~special]
-    xr, yr, p = (a >> 1) & 0x7F, (a >> 8) & 0x7F, 1 - (a & 1)
-    if remap == "authors":
-        x, y = 127 - yr, 127 - xr
-    elif remap == "jaer":
-        x, y = 127 - xr, yr
-    else:
-        x, y = xr, yr
-    return _events(x, y, t, p)
-
-
-read_aedat2 = read_aedat
-
-
-def write_prophesee_dat(path, ev: np.ndarray, width: int = 120, height: int = 100,
-                        ev_type: int = DAT_EVENT2D) -> None:
-    """Write events as a Prophesee .dat file (header, type and size bytes, records)."""
-    ev = E.as_events(ev)
-    if np.any(ev["x"] >= 1 << 14) or np.any(ev["y"] >= 1 << 14) or np.any(ev["t"] >= 1 << 32):
-        raise ValueError(".dat holds x, y < 2^14 and t < 2^32")
-    kind = "CD" if ev_type == DAT_EVENT_CD else "Event2D"
-    head = (f"% Data file containing {kind} events\n% Date 2026-01-01 00:00:00\n% Version 2\n"
-            f"% Width {width}\n% Height {height}\n").encode()
-    rec = np.zeros(len(ev), DAT_RECORD)
-    rec["t"] = ev["t"]
-    rec["w"] = (ev["x"].astype(np.uint32) | (ev["y"].astype(np.uint32) << 14)
-                | (ev["p"].astype(np.uint32) << 28))
-    Path(path).write_bytes(head + bytes([ev_type, 8]) + rec.tobytes())
-
-
-def write_ncaltech_bin(path, ev: np.ndarray) -> None:
-    """Write events as an N-Caltech101 .bin file (5 bytes per event)."""
-    ev = E.as_events(ev)
-    t = ev["t"].astype(np.int64)
-    if np.any(t >= 1 << 23) or np.any(ev["x"] > 255) or np.any(ev["y"] > 255):
-        raise ValueError("N-Caltech .bin holds x, y < 256 and t < 2^23")
-    r = np.zeros((len(ev), 5), np.uint8)
-    r[:, 0], r[:, 1] = ev["x"], ev["y"]
-    r[:, 2] = (ev["p"].astype(np.int64) << 7) | (t >> 16)
-    r[:, 3], r[:, 4] = (t >> 8) & 0xFF, t & 0xFF
-    Path(path).write_bytes(r.tobytes())
-
-
-def write_aedat(path, ev: np.ndarray, remap: str = "authors", version: str = "2.0") -> None:
-    """Write events as a jAER AEDAT 1.0 or 2.0 DVS128 file (the inverse of read_aedat)."""
-    ev = E.as_events(ev)
-    x, y = ev["x"].astype(np.int64), ev["y"].astype(np.int64)
-    if np.any(x > 127) or np.any(y > 127):
-        raise ValueError("DVS128 holds x, y < 128")
-    if remap == "authors":
-        xr, yr = 127 - y, 127 - x
-    elif remap == "jaer":
-        xr, yr = 127 - x, y
-    else:
-        xr, yr = x, y
-    a = (yr << 8) | (xr << 1) | (1 - ev["p"].astype(np.int64))
-    if version.startswith("1"):
-        rec = np.zeros(len(ev), np.dtype([("a", ">u2"), ("t", ">i4")]))
-    else:
-        rec = np.zeros(len(ev), np.dtype([("a", ">u4"), ("t", ">i4")]))
-    rec["a"], rec["t"] = a, ev["t"]
-    head = (f"#!AER-DAT{version}\r\n# This is a raw AE data file - do not edit\r\n"
-            f"# Data format is int32 address, int32 timestamp (8 bytes total), repeated for "
-            f"each event\r\n# Timestamps tick is 1 us\r\n# AEChip: ch.unizh.ini.jaer.chip."
-            f"retina.DVS128\r\n").encode()
-    Path(path).write_bytes(head + rec.tobytes())
-
-
-write_aedat2 = write_aedat
+    """A data set folder that does not hold what the data set needs (the files' own problems
+    are efgcn.events.EventFileError)."""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -50,22 +50,22 @@ def test_prophesee_dat_published_layout(tmp_path):
 def test_prophesee_dat_errors_name_the_problem(tmp_path):
     f = tmp_path / "bad.dat"
     f.write_bytes(DAT_HEADER + bytes([0x0E, 8]) + DAT_BODY)
-    with pytest.raises(D.DatasetError, match="external trigger"):
+    with pytest.raises(E.EventFileError, match="external trigger"):
         D.read_prophesee_dat(f)
     f.write_bytes(DAT_HEADER + bytes([0, 16]) + DAT_BODY)
-    with pytest.raises(D.DatasetError, match="event size 16"):
+    with pytest.raises(E.EventFileError, match="event size 16"):
         D.read_prophesee_dat(f)
     f.write_bytes(DAT_HEADER + bytes([0, 8]) + DAT_BODY[:-3])
-    with pytest.raises(D.DatasetError, match="not a whole number"):
+    with pytest.raises(E.EventFileError, match="not a whole number"):
         D.read_prophesee_dat(f)
     f.write_bytes(DAT_HEADER + bytes([0, 8]) + bytes.fromhex("00000000" "00000020"))  # p = 2
-    with pytest.raises(D.DatasetError, match="polarity field 2"):
+    with pytest.raises(E.EventFileError, match="polarity field 2"):
         D.read_prophesee_dat(f)
     f.write_bytes(b"% Version 2")                             # header cut inside a line
-    with pytest.raises(D.DatasetError, match="no newline"):
+    with pytest.raises(E.EventFileError, match="no newline"):
         D.read_prophesee_dat(f)
     f.write_bytes(DAT_HEADER)
-    with pytest.raises(D.DatasetError, match="type / size"):
+    with pytest.raises(E.EventFileError, match="type / size"):
         D.read_prophesee_dat(f)
 
 
@@ -84,7 +84,7 @@ def test_ncaltech_bin_published_layout(tmp_path):
                                                            [0x123456, 0x7FFFFF], [1, 0]))
     assert (tmp_path / "w.bin").read_bytes() == BIN_BODY
     f.write_bytes(BIN_BODY[:7])
-    with pytest.raises(D.DatasetError, match="5-byte"):
+    with pytest.raises(E.EventFileError, match="5-byte"):
         D.read_ncaltech_bin(f)
     with pytest.raises(ValueError):
         D.write_ncaltech_bin(f, E.make_events([1], [1], [1 << 23], [0]))
@@ -130,10 +130,10 @@ def test_aedat_published_layout(tmp_path):
 def test_aedat_errors(tmp_path):
     f = tmp_path / "x.aedat"
     f.write_bytes(b"#!AER-DAT3.1\r\n#Format: RAW\r\n#!END-HEADER\r\n" + bytes(28))
-    with pytest.raises(D.DatasetError, match="version 3.1"):
+    with pytest.raises(E.EventFileError, match="version 3.1"):
         D.read_aedat(f)
     f.write_bytes(AEDAT_HEADER + AEDAT2_BODY[:-4])
-    with pytest.raises(D.DatasetError, match="8-byte"):
+    with pytest.raises(E.EventFileError, match="8-byte"):
         D.read_aedat(f)
     with pytest.raises(ValueError):
         D.read_aedat(f, remap="mirror")

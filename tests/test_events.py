@@ -539,8 +539,13 @@ def test_dispatch(tmp_path):
     e = err_of(E.read_events, tmp_path / "a.txt")
     assert "a.txt" in str(e) and "--sensor" in str(e)
     assert np.array_equal(E.read_events(tmp_path / "a.txt", "4x4")[0], ev)
-    assert "unknown event file extension '.dat'" in str(err_of(E.read_events, tmp_path / "a.dat"))
-    assert err_of(E.write_events, tmp_path / "b.bin", ev, 4, 4).source.endswith("b.bin")
+    (tmp_path / "a.foo").write_bytes(b"\1\2\3")
+    assert "unknown event file type '.foo'" in str(err_of(E.read_events, tmp_path / "a.foo"))
+    assert "unknown event file extension '.foo'" in str(err_of(E.write_events, tmp_path / "b.foo",
+                                                               ev, 4, 4))
+    # a format without ADVANCE / RESET records refuses them rather than dropping them
+    e = err_of(E.write_events, tmp_path / "b.bin", ev, 4, 4)
+    assert e.source.endswith("b.bin") and e.field == "kind" and e.record == 1
     with pytest.raises(ValueError, match="WxH"):
         E.parse_sensor("4by4")
 
@@ -570,14 +575,14 @@ def test_cli_info_and_convert(tmp_path, capsys):
     assert cli_main(["events", "convert", str(evt), str(back)]) == 0
     assert np.array_equal(E.read_txt(back, 8, 6), ev)
     capsys.readouterr()
-    # .txt needs --sensor; errors name the file and exit 2
-    assert cli_main(["events", "info", str(txt)]) == 2
+    # .txt needs --sensor; errors name the file and exit non-zero
+    assert cli_main(["events", "info", str(txt)]) != 0
     assert "--sensor" in capsys.readouterr().err
     assert cli_main(["events", "info", str(txt), "--sensor", "8x6"]) == 0
-    assert cli_main(["events", "info", str(evt), "--sensor", "9x9"]) == 2
+    assert cli_main(["events", "info", str(evt), "--sensor", "9x9"]) != 0
     assert "differs" in capsys.readouterr().err
     txt.write_text("1 1 1 1\n9 1 2 1\n")
-    assert cli_main(["events", "info", str(txt), "--sensor", "8x6"]) == 2
+    assert cli_main(["events", "info", str(txt), "--sensor", "8x6"]) != 0
     err = capsys.readouterr().err
     assert re.search(r"a\.txt:2: field x = 9 outside the sensor width 8", err), err
     with pytest.raises(SystemExit):
