@@ -1,6 +1,7 @@
 """`efgcn data`: the synthetic dataset generator and dataset info."""
 from __future__ import annotations
 
+
 def _model_data_synth(args) -> int:
     from efgcn.model import synth as S
     from efgcn.model.options import progress_bar
@@ -9,6 +10,30 @@ def _model_data_synth(args) -> int:
                            progress=progress_bar(not args.no_progress))
     print(f"wrote {args.train} train + {args.test} test samples ({len(spec.classes)} classes: "
           f"{', '.join(spec.classes)}) to {root}")
+    return 0
+
+
+def _model_data_sample(args) -> int:
+    import numpy as np
+
+    from efgcn import events as E
+    from efgcn.config import get_config
+    from efgcn.model import synth as S
+    from efgcn.model.graphs import sample_stream
+    spec = S.SynthSpec()
+    names = args.classes.split(",")
+    bad = [c for c in names if c not in spec.classes]
+    if bad:
+        raise ValueError(f"data sample: unknown class {', '.join(bad)}; the synthetic shapes are "
+                         f"{', '.join(spec.classes)}")
+    rng = np.random.default_rng(args.seed)
+    samples = [S.make_sample(spec, spec.classes.index(c), rng) for c in names]
+    cfg = get_config("b-128-100ms").replace(sensor_w=spec.sensor_w, sensor_h=spec.sensor_h,
+                                            time_window_us=spec.window_us)
+    E.write_events(args.output, sample_stream(cfg, samples), spec.sensor_w, spec.sensor_h)
+    print(f"wrote {len(names)} synthetic-shapes sample(s) ({', '.join(names)}; "
+          f"{sum(len(s) for s in samples)} events, one {spec.window_us // 1000} ms window each, "
+          f"sample mode: events, ADVANCE, RESET) to {args.output}")
     return 0
 
 
@@ -42,6 +67,13 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_model_data_synth)
+    p = g.add_parser("sample", help="write synthetic-shapes samples of chosen classes as one "
+                                    "event stream (sample mode), e.g. for the main job")
+    p.add_argument("classes", metavar="CLASS[,CLASS...]",
+                   help="disc, ring, square, triangle, cross, bar, ell, chevron")
+    p.add_argument("output", metavar="OUT")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_model_data_sample)
     p = g.add_parser("info", help="files, classes and split of a local dataset")
     p.add_argument("--dataset", required=True)
     p.add_argument("--root", required=True)

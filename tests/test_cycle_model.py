@@ -1,0 +1,85 @@
+"""efgcn.cycle_model against latencies the RTL measured (Verilator, efgcn_top, 200 MHz).
+
+The RTL figures below were produced by the RTL, not by the model:
+  * tiny shapes, exact cycles: `python scripts/bench_top.py --configs tiny-32,tiny-32-skip,tiny-64
+    --icarus ''` (16 Dec 2026), latency = handshake of the period's last event -> last output
+    beat of its grid, on the bench's stimulus (rebuilt below the same way);
+  * paper presets, ms rounded to 10 µs: README "Performance" (`scripts/bench_top.py`).
+The model leaves out fixed hand-offs between stages, so it may only be below the RTL, by a
+few hundred cycles (under 0.5 % at paper sizes)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from efgcn import cycle_model as cm
+from efgcn import events as E
+from efgcn.bench import synthetic_events
+from efgcn.config import get_config
+from efgcn.golden import pipeline, quant
+
+RTL_TINY_CYCLES = {"tiny-32": 11_911, "tiny-32-skip": 9_639, "tiny-64": 55_942}
+RTL_PAPER_MS = {"s-128-100ms": 3.70, "b-128-100ms": 4.43, "l-128-100ms": 6.65,
+                "s-256-50ms": 4.43, "b-256-50ms": 4.43, "l-256-50ms": 4.43}
+
+
+def bench_period(cfg, n: int = 1200, seed: int = 73) -> np.ndarray:
+    """The first output period of scripts/bench_top.py's latency stimulus (params seed 1)."""
+    per_us = float(cfg.tick_us * 4 * (cfg.ticks_per_output // 4))
+    ev = synthetic_events(cfg, n, seed=seed, rate_hz=n / per_us * 1e6)
+    ev = ev[ev["t"] < int(per_us) - 1]
+    return E.concat(ev, E.advance(int(per_us)))
+
+
+def dense_period(cfg) -> np.ndarray:
+    """One event in every pool1 cell of every channel of output period 0 (all vertices present)."""
+    g, ch_us = cfg.beta // 4, float(cfg.tick_us * 4)
+    cells = np.arange(g * g)
+    parts = []
+    for c in range(cfg.ticks_per_output // 4):
+        x = 4 * (cells % g) * cfg.sensor_w // cfg.beta
+        y = 4 * (cells // g) * cfg.sensor_h // cfg.beta
+        parts.append(E.make_events(x, y, np.full(g * g, int(c * ch_us) + 1), np.zeros(g * g, int)))
+    return E.concat(*parts, E.advance(int(cfg.time_window_us // 4)))
+
+
+def model_latency(cfg, ev) -> int:
+    r = pipeline.run(cfg, quant.random_params(cfg, 1), events=ev)
+    (t,) = cm.grid_timing(cfg, r.pool1, r.pool2)
+    return t.latency_cycles
+
+
+@pytest.mark.parametrize("name", sorted(RTL_TINY_CYCLES))
+def test_tiny_latency_within_handoffs_of_rtl(name):
+    cfg = get_config(name)
+    model, rtl = model_latency(cfg, bench_period(cfg)), RTL_TINY_CYCLES[name]
+    assert model <= rtl <= model + 600, (model, rtl)
+
+
+@pytest.mark.parametrize("name", sorted(RTL_PAPER_MS))
+def test_paper_presets_within_half_a_percent(name):
+    cfg = get_config(name)
+    model_ms = model_latency(cfg, dense_period(cfg)) / cfg.clock_hz * 1e3
+    rtl = RTL_PAPER_MS[name]
+    assert rtl - 0.005 <= model_ms * 1.005 and model_ms <= rtl + 0.005, (model_ms, rtl)
+
+
+def test_paper_schedule_ignores_content_and_skip_does_not():
+    cfg = get_config("tiny-32")
+    sparse, dense = bench_period(cfg), dense_period(cfg)
+    assert model_latency(cfg, sparse) == model_latency(cfg, dense)
+    skip = get_config("tiny-32-skip")
+    assert model_latency(skip, sparse) < model_latency(skip, dense) == model_latency(cfg, dense)
+
+
+def test_channel_busy_matches_the_rtl_formulas():
+    cfg, skip = get_config("b-128-100ms"), get_config("b-128-100ms-skip")
+    assert cm.channel_busy(cfg, 2, 0) == 9 * 32 * 32 * 32 + 9
+    assert cm.channel_busy(skip, 2, 100) == (1024 - 100) + 288 * 100 + 9
+
+
+def test_overlap_is_refused_with_a_reason():
+    cfg = get_config("tiny-32-overlap")
+    r = pipeline.run(cfg, quant.random_params(cfg, 1), events=bench_period(cfg))
+    with pytest.raises(ValueError, match="not -overlap"):
+        cm.grid_timing(cfg, r.pool1, r.pool2)
