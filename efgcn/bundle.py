@@ -14,14 +14,13 @@ import dataclasses
 import hashlib
 import io
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from efgcn.config import Config
+from efgcn.fileio import atomic_write
 from efgcn.golden.quant import HeadParams, LayerParams, QuantParams
 
 FORMAT = "efgcn-bundle"
@@ -171,8 +170,8 @@ def write_bundle(path, cfg: Config, params: QuantParams, *, polarity_coding: str
            "meta": meta or {}}
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path / ARRAYS, blob)          # arrays first: a manifest never points at nothing
-    _atomic_write(path / MANIFEST, (json.dumps(man, indent=2) + "\n").encode())
+    atomic_write(path / ARRAYS, blob)          # arrays first: a manifest never points at nothing
+    atomic_write(path / MANIFEST, (json.dumps(man, indent=2) + "\n").encode())
     return path
 
 
@@ -180,13 +179,6 @@ def _npz_bytes(arrays: dict) -> bytes:
     buf = io.BytesIO()
     np.savez(buf, **arrays)            # uncompressed, deterministic member order
     return buf.getvalue()
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
 
 
 def _check_logit_range(where: str, weight: np.ndarray, bias: np.ndarray, bits5: int) -> None:
