@@ -5,6 +5,14 @@ import dataclasses
 import sys
 
 
+class TrainOptionError(ValueError):
+    """A training option out of its range (one line naming the option)."""
+
+
+# Integer options that may be None (None: the dataset's default, or no limit).
+_OPTIONAL = {"epochs", "qat_epochs", "max_train", "max_test", "golden_max"}
+
+
 @dataclasses.dataclass
 class TrainConfig:
     dataset: str = "synth"
@@ -42,6 +50,38 @@ class TrainConfig:
     progress: bool = True
     window_start: str = "first"
 
+    def __post_init__(self):
+        """Refuse nonsense at once, one line naming the option (as `efgcn train` spells it)."""
+        def bad(name, why):
+            raise TrainOptionError(f"--{name.replace('_', '-')} {why}, got "
+                                   f"{getattr(self, name)!r}")
+        for name, low in (("epochs", 0), ("qat_epochs", 0), ("batch_size", 1), ("max_train", 1),
+                          ("max_test", 1), ("golden_max", 1), ("workers", 0),
+                          ("calib_batches", 1), ("observe_qat_epochs", -1), ("threads", 1)):
+            v = getattr(self, name)
+            if v is None and name in _OPTIONAL:
+                continue
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                bad(name, f"must be an integer >= {low}")
+        for name in ("lr", "gamma", "qat_lr", "qat_gamma"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and 0 < v < float("inf")):
+                bad(name, "must be a positive number")
+        if not 0 <= self.weight_decay < float("inf"):
+            bad("weight_decay", "must be >= 0")
+        if not 0 <= self.dropout < 1:
+            bad("dropout", "must be in [0, 1)")
+        if not 0 <= self.rotate_deg <= 180:
+            bad("rotate_deg", "must be in 0..180 degrees")
+        if self.aug_refresh is not None and not 0 < self.aug_refresh <= 1:
+            bad("aug_refresh", "must be a fraction in (0, 1]")
+        for name, allowed in (("variant", ("s", "b", "l")), ("pol", ("pm1", "01")),
+                              ("zero_point", ("relu", "messages")),
+                              ("window_start", ("first", "zero"))):
+            if getattr(self, name) not in allowed:
+                bad(name, f"must be one of {', '.join(allowed)}")
+        self.bit_widths()                     # raises for a bad --bits
+
     def resolved(self) -> "TrainConfig":
         """This configuration with every None replaced by the dataset's default schedule."""
         sched = SCHEDULES.get(self.dataset, SCHEDULES["paper"])
@@ -50,16 +90,24 @@ class TrainConfig:
 
     def bit_widths(self) -> tuple[tuple[int, ...], int]:
         """(conv bits, head bits)."""
-        b = self.bits
-        if "+" in b:
-            feat, head = b.split("+")
-            return (int(feat),) * 5, int(head)
-        if "," in b:
-            ws = tuple(int(v) for v in b.split(","))
-            if len(ws) != 5:
-                raise ValueError("--bits with commas needs 5 widths")
-            return ws, 8
-        return (int(b),) * 5, int(b)
+        b = str(self.bits)
+        try:
+            if "+" in b:
+                feat, head = b.split("+")
+                conv, head = (int(feat),) * 5, int(head)
+            elif "," in b:
+                conv, head = tuple(int(v) for v in b.split(",")), 8
+            else:
+                conv, head = (int(b),) * 5, int(b)
+        except ValueError:
+            raise TrainOptionError(f"--bits must be 8, 7, 6, 6+8 or 5 widths like 8,8,8,6,6, "
+                                   f"got {b!r}") from None
+        if len(conv) != 5:
+            raise TrainOptionError(f"--bits with commas needs 5 widths, got {b!r}")
+        if any(w not in (6, 7, 8) for w in conv) or head not in range(2, 9):
+            raise TrainOptionError(f"--bits: conv widths must be 6, 7 or 8 and the head's "
+                                   f"2..8 (the RTL's codes), got {b!r}")
+        return conv, head
 
 
 # Default schedules: the paper's (100 float + 50 QAT epochs, Adam, ExponentialLR) for the

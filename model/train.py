@@ -3,8 +3,12 @@ float / fake-quant / integer (golden) accuracies side by side (docs/model.md).
 
 Adam with an ExponentialLR schedule (paper §5.1), float epochs then QAT epochs (defaults
 100 + 50), augmentation (flip along x except MNIST-DVS, rotation about the event centroid,
-timestamps unchanged), a checkpoint after every epoch (resume continues it), a metrics JSON
-per run, CPU by default and CUDA when present.
+timestamps unchanged), a checkpoint after every epoch (resume continues it exactly: the
+resumed run writes the same bundle, byte for byte), a metrics JSON per run, CPU by default and
+CUDA when present.
+
+Checkpoints hold plain data only (tensors, numbers, strings, containers) and are read with
+`torch.load(weights_only=True)`: a run folder from someone else cannot run code on load.
 """
 from __future__ import annotations
 
@@ -12,8 +16,11 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import os
-import sys
+import pickle
+import random
+import signal
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +37,72 @@ from efgcn.model.options import progress_bar as _progress
 from efgcn.model.quant import QuantSpec
 
 CHECKPOINT = "checkpoint.pt"
+FLOAT_MODEL = "float_model.pt"
 METRICS = "metrics.json"
 BUNDLE = "bundle"
+# Fields every checkpoint holds (name: type); the RNG states of python/numpy's global
+# generators and CUDA are optional (older checkpoints lack them).
+_CKPT_FIELDS = {"model": dict, "opt": dict, "sched": dict, "phase": str, "epoch": int,
+                "rng": dict, "torch_rng": torch.Tensor, "metrics": dict, "train_config": dict}
+
+
+class CheckpointError(ValueError):
+    """A checkpoint or model file that is missing, truncated, corrupted, or holds more than
+    plain data (a pickled object that would run code)."""
+
+
+def _reason(exc: BaseException) -> str:
+    """The informative line of a torch.load error (its first sentence, without the advice)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()
+             and "weights_only" not in ln and "torch.load" not in ln]
+    text = lines[0] if lines else type(exc).__name__
+    return text.split(". ")[0].rstrip(".")
+
+
+def load_torch_file(path) -> object:
+    """torch.load of a file we wrote, as untrusted input: plain data only, on the CPU."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such file")
+    damaged = f"{path}: not a readable checkpoint, truncated or corrupted"
+    if not zipfile.is_zipfile(path):      # torch.save writes a zip; its directory is at the end
+        raise CheckpointError(f"{damaged} (no zip directory)")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if "global" in _reason(exc).lower():          # a class or function to call on load
+            raise CheckpointError(f"{path}: refused: holds a pickled object, not plain data "
+                                  f"({_reason(exc)})") from None
+        raise CheckpointError(f"{damaged} ({_reason(exc)})") from None
+    except Exception as exc:              # torch/zip/pickle errors of a damaged file
+        raise CheckpointError(f"{damaged} ({_reason(exc)})") from None
+
+
+def load_checkpoint(path) -> dict:
+    """A training checkpoint, its fields checked (CheckpointError names the file and field)."""
+    st = load_torch_file(path)
+    if not isinstance(st, dict):
+        raise CheckpointError(f"{path}: not a training checkpoint (a {type(st).__name__})")
+    for name, typ in _CKPT_FIELDS.items():
+        if not isinstance(st.get(name), typ):
+            raise CheckpointError(f"{path}: field {name!r} is missing or not a "
+                                  f"{typ.__name__}")
+    if st["phase"] not in ("float", "qat"):
+        raise CheckpointError(f"{path}: field 'phase' is {st['phase']!r}, not float or qat")
+    try:
+        st["train_config"] = TrainConfig(**st["train_config"])
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: field 'train_config': {exc}") from None
+    return st
+
+
+def _load_into(model, sd, path) -> None:
+    try:
+        model.load_state_dict(sd)
+    except (RuntimeError, TypeError, KeyError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CheckpointError(f"{path}: the model weights do not fit the model "
+                              f"({first})") from None
 
 
 def pick_device(name: str) -> torch.device:
@@ -43,10 +114,18 @@ def pick_device(name: str) -> torch.device:
 # ---------------------------------------------------------------------------------------------
 # Augmented graphs (optionally built in worker processes)
 # ---------------------------------------------------------------------------------------------
-def _augmented_graphs(cfg, samples, labels, sensor, flip, rotate_deg, seed) -> GraphSet:
+def _augmented_events(samples, sensor, flip, rotate_deg, seed) -> list:
     rng = np.random.default_rng(seed)
-    aug = [D.augment(s, sensor[0], sensor[1], rng, flip, rotate_deg) for s in samples]
+    return [D.augment(s, sensor[0], sensor[1], rng, flip, rotate_deg) for s in samples]
+
+
+def _augmented_graphs(cfg, samples, labels, sensor, flip, rotate_deg, seed) -> GraphSet:
+    aug = _augmented_events(samples, sensor, flip, rotate_deg, seed)
     return build_graphs(cfg, aug, labels, keep_events=False)
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the main process's to handle
 
 
 class AugmentedPool:
@@ -57,7 +136,8 @@ class AugmentedPool:
         self.cfg, self.split, self.tc, self.flip = cfg, split, tc, flip
         self.graphs = base
         self.rng = np.random.default_rng(tc.seed + 7)
-        self.pool = cf.ProcessPoolExecutor(tc.workers) if tc.workers > 0 else None
+        self.pool = (cf.ProcessPoolExecutor(tc.workers, initializer=_worker_init)
+                     if tc.workers > 0 else None)
         self.pending = None
 
     def _job(self, epoch: int):
@@ -83,12 +163,35 @@ class AugmentedPool:
             new = fut.result()
             nidx, nargs = self._job(epoch + 1)                      # build the next meanwhile
             self.pending = (nidx, self.pool.submit(_augmented_graphs, *nargs))
+        self._merge(idx, new)
+
+    def _merge(self, idx, new: GraphSet) -> None:
         n = self.graphs.n
         keep = np.setdiff1d(np.arange(n), idx)
         merged = GraphSet.concat([self.graphs.batch(keep), new])
         where = np.empty(n, np.int64)
         where[np.concatenate([keep, idx])] = np.arange(n)
         self.graphs = merged.batch(where)
+
+    def replay(self, epochs: int) -> None:
+        """The pool as `epochs` refreshes left it (resume): the same draws from the pool's
+        generator, each sample's latest augmentation re-made with its job's seed, and their
+        graphs built once (graphs are built per sample, so the grouping does not matter)."""
+        if not self.tc.augment or epochs <= 0:
+            return
+        jobs = [self._job(e) for e in range(epochs)]             # advances self.rng as refresh
+        first = max([e for e, (idx, _) in enumerate(jobs) if len(idx) == len(self.split)],
+                    default=0)                                    # a full refresh hides earlier
+        latest = {}
+        for idx, (_, samples, _, sensor, flip, rot, seed) in jobs[first:]:
+            for i, ev in zip(idx, _augmented_events(samples, sensor, flip, rot, seed)):
+                latest[int(i)] = ev
+        if not latest:
+            return
+        idx = np.array(sorted(latest), np.int64)
+        new = build_graphs(self.cfg, [latest[i] for i in idx], self.split.labels[idx],
+                           keep_events=False)
+        self._merge(idx, new)
 
     def close(self):
         if self.pool is not None:
@@ -130,9 +233,42 @@ def calibrate(model, graphs: GraphSet, device, batches: int, batch_size: int, se
 # The run
 # ---------------------------------------------------------------------------------------------
 def _save_ckpt(path: Path, state: dict) -> None:
+    """Atomic: an interruption leaves the previous file whole."""
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    try:
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _rng_states(rng, device) -> dict:
+    """Every generator that influences a run, as plain data (weights_only loadable)."""
+    npg = np.random.get_state(legacy=False)
+    st = {"rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+          "py_rng": random.getstate(),
+          "np_global_rng": {**npg, "state": {"key": npg["state"]["key"].tolist(),
+                                             "pos": int(npg["state"]["pos"])}}}
+    if device.type == "cuda":
+        st["cuda_rng"] = torch.cuda.get_rng_state_all()
+    return st
+
+
+def _set_rng_states(st: dict, rng, path) -> None:
+    try:
+        rng.bit_generator.state = st["rng"]
+        torch.set_rng_state(st["torch_rng"])
+        if "py_rng" in st:
+            v, internal, gauss = st["py_rng"]
+            random.setstate((v, tuple(internal), gauss))
+        if "np_global_rng" in st:
+            g = st["np_global_rng"]
+            np.random.set_state({**g, "state": {"key": np.array(g["state"]["key"], np.uint32),
+                                                "pos": g["state"]["pos"]}})
+        if "cuda_rng" in st and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(st["cuda_rng"])
+    except (TypeError, ValueError, KeyError, RuntimeError) as exc:
+        raise CheckpointError(f"{path}: a random generator state is malformed ({exc})") from None
 
 
 def _write_json(path: Path, obj) -> None:
@@ -157,11 +293,12 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
     out = Path(tc.out)
     out.mkdir(parents=True, exist_ok=True)
     ck_path = out / CHECKPOINT
-    state = torch.load(ck_path, weights_only=False) if resume and ck_path.exists() else None
+    state = load_checkpoint(ck_path) if resume and ck_path.exists() else None
     tc = tc.resolved()
     if state is not None:
-        tc = TrainConfig(**state["train_config"])
-        log(f"resuming {out} at {state['phase']} epoch {state['epoch'] + 1}")
+        # the run's own options; only where it lives and how it reports may differ
+        tc = dataclasses.replace(state["train_config"], out=tc.out, progress=tc.progress)
+        log(f"resuming {out} after {state['phase']} epoch {state['epoch'] + 1}")
     bar = _progress(tc.progress)
     t_start = time.time()
     spec, cfg, head_bits, cache, train_split, test_split = load_data(tc, bar)
@@ -184,17 +321,16 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
     float_start, qat_start, in_qat = 0, 0, False
     rng = np.random.default_rng(tc.seed)
     if state is not None:
-        model.load_state_dict(state["model"])
+        _load_into(model, state["model"], ck_path)
         metrics = state["metrics"]
-        rng.bit_generator.state = state["rng"]
+        _set_rng_states(state, rng, ck_path)
         if state["phase"] == "float":
             float_start = state["epoch"] + 1
         else:
             float_start, qat_start, in_qat = tc.epochs, state["epoch"] + 1, True
     pool = AugmentedPool(cfg, train_split, train_g, tc, flip)
     if state is not None:
-        pool.rng.bit_generator.state = state["pool_rng"]
-        torch.set_rng_state(state["torch_rng"])
+        pool.replay(len(metrics["epochs"]))
     elapsed0 = metrics.get("train_seconds", 0.0)
     t_train = time.time()
     try:
@@ -205,8 +341,12 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
             opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=tc.weight_decay)
             sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma)
             if state is not None and state["phase"] == ph:
-                opt.load_state_dict(state["opt"])
-                sched.load_state_dict(state["sched"])
+                try:
+                    opt.load_state_dict(state["opt"])
+                    sched.load_state_dict(state["sched"])
+                except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+                    raise CheckpointError(f"{ck_path}: optimiser or scheduler state does not "
+                                          f"fit ({exc})") from None
             if ph == "qat" and not in_qat and n_ep > 0:
                 calibrate(model, train_g, device, tc.calib_batches, tc.batch_size, tc.seed)
                 metrics["calibrated_acc"] = accuracy(predict(model, test_g, "qat", device),
@@ -247,17 +387,16 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                 log(f"{ph} epoch {ep + 1}/{n_ep}: loss {row['loss']:.4f} train "
                     f"{row['train_acc']:.4f} test {acc:.4f} ({row['seconds']:.1f} s, "
                     f"augmentation {t_aug:.1f} s)")
+                # the augmented pool is not stored: resume replays it (AugmentedPool.replay)
                 _save_ckpt(ck_path, {"model": model.state_dict(), "opt": opt.state_dict(),
                                      "sched": sched.state_dict(), "phase": ph, "epoch": ep,
-                                     "rng": rng.bit_generator.state, "metrics": metrics,
-                                     "pool_rng": pool.rng.bit_generator.state,
-                                     "torch_rng": torch.get_rng_state(),
-                                     "train_config": dataclasses.asdict(tc)})
+                                     "metrics": metrics, "train_config": dataclasses.asdict(tc),
+                                     **_rng_states(rng, device)})
                 _write_json(out / METRICS, metrics)
             if ph == "float" and "float_acc" not in metrics:
                 metrics["float_acc"] = accuracy(predict(model, test_g, "float", device),
                                                 test_g.labels)
-                torch.save(model.state_dict(), out / "float_model.pt")
+                _save_ckpt(out / FLOAT_MODEL, model.state_dict())
     finally:
         pool.close()
     metrics["train_seconds"] = elapsed0 + time.time() - t_train
@@ -331,8 +470,8 @@ def evaluate(run_dir=None, bundle=None, dataset: str | None = None, root: str | 
     res: dict = {}
     if run_dir is not None:
         run_dir = Path(run_dir)
-        st = torch.load(run_dir / CHECKPOINT, weights_only=False)
-        tc = TrainConfig(**st["train_config"])
+        st = load_checkpoint(run_dir / CHECKPOINT)
+        tc = st["train_config"]
         dataset, root = dataset or tc.dataset, root or tc.root
         spec = D.dataset_spec(dataset, root)
         bits, head_bits = tc.bit_widths()
@@ -341,11 +480,14 @@ def evaluate(run_dir=None, bundle=None, dataset: str | None = None, root: str | 
         test_g = D.split_graphs(cfg, test, D.GraphCache(cache) if cache else None)
         model = N.EFGCN(cfg, len(st["metrics"]["classes"]),
                         QuantSpec(head_bits=head_bits, pol=tc.pol, zero_point=tc.zero_point))
-        if (run_dir / "float_model.pt").exists():
-            model.load_state_dict(torch.load(run_dir / "float_model.pt"))
+        if (run_dir / FLOAT_MODEL).exists():
+            fm = load_torch_file(run_dir / FLOAT_MODEL)
+            if not isinstance(fm, dict):
+                raise CheckpointError(f"{run_dir / FLOAT_MODEL}: not a model state")
+            _load_into(model, fm, run_dir / FLOAT_MODEL)
             res["float_acc"] = accuracy(predict(model, test_g, "float", torch.device("cpu")),
                                         test.labels)
-        model.load_state_dict(st["model"])
+        _load_into(model, st["model"], run_dir / CHECKPOINT)
         if bool(model.observed):
             qp_pred = predict(model, test_g, "qat", torch.device("cpu"))
             res["fake_quant_acc"] = accuracy(qp_pred, test.labels)
