@@ -219,9 +219,10 @@ def test_wrap_check_clean_layer_and_strict_cli(tmp_path, capsys):
     # conv1's hand weights can wrap (see above): --strict refuses and writes nothing
     rc = cli.main(["import-reference", str(d), str(d / "head.txt"), "-o", str(tmp_path / "b"),
                    "--strict"])
-    assert rc == 3 and not (tmp_path / "b").exists()
-    out = capsys.readouterr().out
-    assert "warning: conv1: 8 neuron(s)" in out and "conv2" not in out.split("error")[0]
+    assert rc == 1 and not (tmp_path / "b").exists()
+    err = capsys.readouterr().err
+    assert "warning: conv1: 8 neuron(s)" in err and "conv2" not in err.split("error")[0]
+    assert "efgcn: error: --strict" in err
 
 
 # ---- head forms --------------------------------------------------------------------------

@@ -1,6 +1,9 @@
 """`efgcn bundle`: inspect a quantised model bundle; write its hardware files."""
 from __future__ import annotations
 
+import sys
+
+
 def _model_bundle_info(args) -> int:
     from efgcn.bundle import load_bundle
     b = load_bundle(args.bundle)
@@ -29,7 +32,7 @@ def _model_bundle_hw(args) -> int:
         cfg = cfg.replace(sensor_w=w, sensor_h=h)
     files, warn = bundle_to_hw(args.bundle, args.outdir, cfg)
     for w in warn:
-        print(f"warning: {w}")
+        print(f"efgcn: warning: {w}", file=sys.stderr)
     print("wrote " + ", ".join(str(f) for f in files) + f" and conv2..5 weight files in {args.outdir}")
     return 0
 

@@ -1,33 +1,31 @@
 """`efgcn import-reference`: a model in the authors' format into a bundle."""
 from __future__ import annotations
 
+
 def _import_reference(args) -> int:
     import json
+    import sys
 
     from efgcn import import_reference as R
     from efgcn.bundle import load_bundle
-    try:
-        imp = R.import_reference(args.config_dir, args.head_file, args.config, args.constants,
-                                 head_form=args.head_form, reversed_classes=args.reversed_classes,
-                                 head_zp=args.head_zp, polarity=args.polarity,
-                                 class_names=args.class_names.split(",") if args.class_names
-                                 else None)
-    except (R.ReferenceImportError, KeyError) as exc:
-        print(f"error: {exc}")
-        return 2
+    # a ReferenceImportError is a ValueError: main() prints it as `efgcn: error: ...`, exit 1
+    imp = R.import_reference(args.config_dir, args.head_file, args.config, args.constants,
+                             head_form=args.head_form, reversed_classes=args.reversed_classes,
+                             head_zp=args.head_zp, polarity=args.polarity,
+                             class_names=args.class_names.split(",") if args.class_names
+                             else None)
     wrap = R.wrap_check(imp.params)
     for line in imp.notes:
-        print(f"note: {line}")
+        print(f"efgcn: note: {line}", file=sys.stderr)
     risky = R.wrap_summary(wrap)
     for line in risky:
-        print(f"warning: {line}")
+        print(f"efgcn: warning: {line}", file=sys.stderr)
     if risky and not args.audit:
-        print("(a bound over all inputs; --audit EVENTS counts the messages that really leave "
-              "the range)")
+        print("efgcn: (a bound over all inputs; --audit EVENTS counts the messages that really "
+              "leave the range)", file=sys.stderr)
     if risky and args.strict:
-        print("error: --strict and some neurons could wrap in the authors' arithmetic; no bundle "
-              "written")
-        return 3
+        raise R.ReferenceImportError("--strict and some neurons could wrap in the authors' "
+                                     "arithmetic; no bundle written")
     out = R.write_bundle(imp, args.output, wrap)
     b = load_bundle(out)                     # what every consumer will read
     h = b.params.head

@@ -1,10 +1,40 @@
 """`efgcn train` and `efgcn eval`: the float/QAT model (efgcn.model)."""
 from __future__ import annotations
 
+import zipfile
+from pathlib import Path
+
+CHECKPOINTS = ("checkpoint.pt", "float_model.pt")     # what train writes and eval/resume read
+
+
+def check_checkpoints(run_dir) -> None:
+    """Refuse a damaged or truncated checkpoint in `run_dir` with one line, before torch.load
+    would fail with an unpickling traceback. torch.save writes zip archives: the central
+    directory sits at the end (a truncated file loses it), and every member has a CRC."""
+    if run_dir is None:
+        return
+    for name in CHECKPOINTS:
+        path = Path(run_dir) / name
+        if not path.is_file():
+            continue
+        try:
+            with zipfile.ZipFile(path) as z:
+                bad = z.testzip()
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise ValueError(f"{path}: not a readable torch checkpoint (truncated or damaged: "
+                             f"{exc})") from None
+        if bad is not None:
+            raise ValueError(f"{path}: damaged torch checkpoint (member {bad} fails its CRC)")
+
+
 def _model_train(args) -> int:
     import dataclasses
 
+    from efgcn._optional import require
     from efgcn.model.options import TrainConfig
+    require("torch", "train", "efgcn train")
+    if args.resume:
+        check_checkpoints(args.out)
     from efgcn.model.train import train
     kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
           if hasattr(args, f.name) and getattr(args, f.name) is not None}
@@ -26,12 +56,14 @@ def _model_train(args) -> int:
 def _model_eval(args) -> int:
     import json
 
+    from efgcn._optional import require
+    require("torch", "train", "efgcn eval")
+    check_checkpoints(args.run)
     from efgcn.model.train import evaluate
     res = evaluate(args.run, args.bundle, args.dataset, args.root, args.max_test,
                    not args.no_golden, args.golden_max, None if args.no_cache else args.cache,
                    not args.no_progress)
     if args.json:
-        from pathlib import Path
         Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
     return 0
 
