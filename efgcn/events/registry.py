@@ -215,11 +215,20 @@ def read_events(path, sensor=None, *, fmt=None) -> tuple[np.ndarray, tuple[int, 
     return r.events, r.sensor
 
 
+# A second suffix picks the variant an extension alone cannot: x.evt2.raw, x.seconds.txt.
+_BY_TWO_EXT = {(".evt2", ".raw"): "evt2", (".evt3", ".raw"): "evt3",
+               (".seconds", ".txt"): "txt-seconds"}
+
+
 def write_format(path) -> str:
     """The format `write_events` picks for `path` without `fmt`: by extension (.txt is the
-    native text, .raw is EVT3, .aedat is AEDAT 2.0)."""
+    native text, .raw is EVT3, .aedat is AEDAT 2.0), or by the last two suffixes for the
+    variants (`x.evt2.raw`, `x.evt3.raw`, `x.seconds.txt`)."""
     src = os.fspath(path)
     ext = Path(src).suffix.lower()
+    two = tuple(s.lower() for s in Path(src).suffixes[-2:])
+    if two in _BY_TWO_EXT:
+        return _BY_TWO_EXT[two]
     if ext not in _BY_EXT:
         raise EventFileError(f"{src}: unknown event file extension {ext!r} (known: "
                              f"{', '.join(sorted(_BY_EXT))}; or choose fmt: {_known()})",
