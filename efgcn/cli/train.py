@@ -48,7 +48,12 @@ def _model_train(args) -> int:
         kw["cache"] = None
     if args.flip is not None:
         kw["flip"] = args.flip == "on"
-    res = train(TrainConfig(**kw), resume=args.resume)
+    try:
+        res = train(TrainConfig(**kw), resume=args.resume)
+    except KeyboardInterrupt:         # checkpoints are atomic: the last one is whole
+        import sys
+        print("efgcn: interrupted; resume with --resume", file=sys.stderr)
+        return 130
     print(f"metrics: {args.out}/metrics.json; bundle: {res['bundle']}")
     return 0
 
