@@ -7,6 +7,6 @@ cd "$here"
 py="$here/.venv/bin/python"
 [ -x "$py" ] || { echo "run scripts/setup.sh first" >&2; exit 1; }
 PYTHON="$py" bash scripts/lint.sh
-markers="not slow"
-[ "${EFGCN_LONG:-0}" = 1 ] && markers=""
-"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" ${markers:+-m "$markers"} "$@"
+markers="not slow"                       # also pyproject's addopts: a bare pytest agrees
+[ "${EFGCN_LONG:-0}" = 1 ] && markers="slow or not slow"
+"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" --durations=25 -m "$markers" "$@"
