@@ -10,6 +10,7 @@ import efgcn.config
 from efgcn.config import (EDGE_OFFSETS, PRESETS, SELF_SLOT, ConfigError, adj_bit, adj_offset,
                           get_config)
 from efgcn.cli import main
+from efgcn.nm_schedule import schedule
 from efgcn.flops import param_count
 
 # Supplementary "Selection of parallel multiplication strategy", TIME_WINDOW = 50 ms.
@@ -196,9 +197,13 @@ def test_rtl_fatal_checks_are_mirrored():
     # u_gg_normalise: 3*TW in a 32-bit SV int
     with pytest.raises(ConfigError, match="3\\*TW"):
         base.replace(time_window_us=800_000_000, tick_bits=3)
-    # u_gg_edges / u_async_conv: II >= 2 (NM schedule and conv1 units)
+    # u_gg_edges / u_async_conv: II >= 2 (NM schedule and conv1 units); every accepted II gets
+    # a power-of-two bank count below the smallest beta (32) and 1..30 conv1 units
     with pytest.raises(ConfigError, match="ii must be"):
         base.replace(ii=1)
+    for ii in range(2, 256):
+        nb = schedule(ii).banks
+        assert nb & (nb - 1) == 0 and nb < 32 and 1 <= (29 + ii) // ii <= 30, ii
 
 
 # How each RTL elaboration check ($fatal) is kept from firing on an accepted configuration:
