@@ -19,7 +19,9 @@ checked against the golden model while measuring.
 The paper schedule's sweeps do not depend on the data (busy = 9*DIM/M*SIZE^2 + 9, asserted
 by test_u_sync_conv), so its latency is taken from out/bench_top.json (same definition)
 unless `paper` is listed in --schedules. Writes <out>.json (merged with earlier runs, case by
-case) and <out>.md; progress to stderr.
+case) and <out>.md, and merges this run's rows into the committed results
+docs/results/bench_latency.json (--results; `efgcn plot bench` draws the figures); progress to
+stderr.
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ sys.path.insert(0, str(ROOT / "tb" / "cocotb"))
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from bench_top import PAPER_MS  # noqa: E402
+from efgcn.plots import results as R  # noqa: E402
 
 DEFAULT = ["s-128-100ms", "b-128-100ms", "l-128-100ms", "s-256-50ms", "b-256-50ms",
            "l-256-50ms"]
@@ -145,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("--schedules", default=",".join(SCHEDULES))
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--out", default=str(ROOT / "out" / "bench_latency"))
+    ap.add_argument("--results", default=str(ROOT / R.RESULTS_DIR / R.LATENCY),
+                    help="committed results file this run's rows are merged into ('' for none)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     outdir = out.parent / (out.name + "_runs")
@@ -178,6 +183,10 @@ def main(argv=None) -> int:
     md = table(allres, CASES)
     print(md)
     out.with_suffix(".md").write_text(md + "\n")
+    if a.results:
+        run = f"{time.strftime('%Y-%m-%d')}, python scripts/bench_latency.py " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        log(f"written {R.update(a.results, 'bench_latency', R.latency_rows(results, run.strip()))}")
     log(f"written {prev} and {out.with_suffix('.md')}")
     return 0
 

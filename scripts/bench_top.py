@@ -18,8 +18,9 @@ read probes on u_sync_conv.busy_o):
     not controlled: compare numbers from one run only), build and run wall time.
 Icarus runs the same bench for the configurations given with --icarus (small ones: Icarus is
 far slower). Every output grid is still checked against the golden model while measuring.
-Writes <out>.json, <out>.md (the table, also printed) and <out>_latency.png,
-<out>_busy.png. Progress goes to stderr.
+Writes <out>.json, <out>.md (the table, also printed) and merges this run's rows into the
+committed results docs/results/bench_top.json (--results; `efgcn plot bench` draws the
+figures from it). Progress goes to stderr.
 """
 from __future__ import annotations
 
@@ -32,9 +33,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tb" / "cocotb"))
 
-# Paper Table 5, PL latency (last event -> features in the PS), ms
-PAPER_MS = {"s-128-100ms": 3.78, "b-128-100ms": 4.62, "l-128-100ms": 7.03,
-            "s-256-50ms": (4.42, 4.43), "b-256-50ms": (4.42, 4.43), "l-256-50ms": (4.42, 4.43)}
+from efgcn.plots import results as R  # noqa: E402
+
+# Paper Table 5, PL latency (last event -> features in the PS), ms: ms or (low, high)
+PAPER_MS = R.paper_latency_ms(ROOT / R.RESULTS_DIR / R.PAPER)
 DEFAULT = ["s-128-100ms", "b-128-100ms", "l-128-100ms", "s-256-50ms", "b-256-50ms",
            "l-256-50ms"]
 
@@ -88,52 +90,6 @@ def table(results: list[dict]) -> str:
     return "\n".join(rows)
 
 
-def plots(results: list[dict], out: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    ver = [r for r in results if r["sim"] == "verilator" and r["config"] in PAPER_MS]
-    files = []
-    if ver:
-        fig, ax = plt.subplots(figsize=(7, 3.5))
-        xs = range(len(ver))
-        ours = [r["latency_ms"] for r in ver]
-        paper = [PAPER_MS[r["config"]] for r in ver]
-        pv = [sum(p) / 2 if isinstance(p, tuple) else p for p in paper]
-        pe = [(p[1] - p[0]) / 2 if isinstance(p, tuple) else 0 for p in paper]
-        ax.bar([x - 0.2 for x in xs], ours, 0.4, label="this RTL (simulated)")
-        ax.bar([x + 0.2 for x in xs], pv, 0.4, yerr=pe, label="paper Table 5 (PL)")
-        ax.set_xticks(list(xs), [r["config"] for r in ver], rotation=20)
-        ax.set_ylabel("latency last event -> output [ms]")
-        ax.legend()
-        fig.tight_layout()
-        p = out.with_name(out.name + "_latency.png")
-        fig.savefig(p, dpi=120)
-        files.append(p)
-        plt.close(fig)
-    busy = [r for r in results if r["sim"] == "verilator"]
-    if busy:
-        fig, ax = plt.subplots(figsize=(8, 3.5))
-        labels, used, budget = [], [], []
-        for r in busy:
-            for lyr in r["busy_cycles"]:
-                labels.append(f"{r['config']}\n{lyr}")
-                used.append(r["busy_last_channel"][lyr])
-                budget.append(r["budget_cycles"][lyr])
-        xs = range(len(labels))
-        ax.bar(list(xs), [u / b for u, b in zip(used, budget)])
-        ax.axhline(1.0, color="red", lw=1, label="budget (channel period)")
-        ax.set_xticks(list(xs), labels, fontsize=6, rotation=90)
-        ax.set_ylabel("busy cycles / dT cycles")
-        ax.legend()
-        fig.tight_layout()
-        p = out.with_name(out.name + "_busy.png")
-        fig.savefig(p, dpi=120)
-        files.append(p)
-        plt.close(fig)
-    return files
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", default=",".join(DEFAULT))
@@ -141,6 +97,8 @@ def main(argv=None) -> int:
                     "(comma list, '' for none)")
     ap.add_argument("--events", type=int, default=1200, help="events in the latency period")
     ap.add_argument("--out", default=str(ROOT / "out" / "bench_top"))
+    ap.add_argument("--results", default=str(ROOT / R.RESULTS_DIR / R.TOP),
+                    help="committed results file this run's rows are merged into ('' for none)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     outdir = out.parent / (out.name + "_runs")
@@ -168,8 +126,10 @@ def main(argv=None) -> int:
     md = table(allres)
     print(md)
     out.with_suffix(".md").write_text(md + "\n")
-    for p in plots(allres, out):
-        log(f"written {p}")
+    if a.results:
+        run = f"{time.strftime('%Y-%m-%d')}, python scripts/bench_top.py " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        log(f"written {R.update(a.results, 'bench_top', R.top_rows(results, run.strip()))}")
     log(f"written {prev} and {out.with_suffix('.md')}")
     return 0
 

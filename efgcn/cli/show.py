@@ -1,30 +1,101 @@
-"""`efgcn show`: render an event file's first window and its graphs."""
+"""`efgcn show`: render one window of an event file and its graphs (PNG), or animate a sliding
+window with the model's predictions (GIF/MP4). The pictures: `efgcn.plots.show`."""
 from __future__ import annotations
 
-def _model_show(args) -> int:
+from pathlib import Path
+
+# Recorded-dataset files whose sensor, beta and window come from their dataset (paper Table 4).
+_DATASET_BY_EXT = {".dat": "ncars", ".bin": "ncaltech101", ".aedat": "cifar10dvs"}
+
+
+def _load(path: str, sensor):
+    """(events, (w, h), dataset name or None). efgcn.events reads .evt/.txt; the recorded
+    datasets' formats are read by their dataset readers until efgcn.events reads them too."""
+    from efgcn import events as E
+    ext = Path(path).suffix.lower()
+    if ext in _DATASET_BY_EXT:
+        from efgcn.model import data as D
+        spec = D.DATASETS[_DATASET_BY_EXT[ext]]
+        return spec.read(path), E.parse_sensor(sensor) or (spec.sensor_w, spec.sensor_h), spec.name
+    ev, wh = E.read_events(path, sensor)
+    return ev, wh, None
+
+
+def _config(args, w: int, h: int, dataset: str | None):
+    """--model: the bundle's configuration on this sensor (hw_config warns where the graph
+    differs from training); --config: that preset; else the dataset's (synth for .evt/.txt)."""
     from efgcn.config import get_config
-    from efgcn.model import data as D
-    from efgcn.model.show import load_event_file, render
-    ev, (w, h), ds = load_event_file(args.file, args.sensor)
-    if args.config:
+    model = None
+    if args.model:
+        from efgcn.bundle import hw_config, load_bundle
+        from efgcn.plots.show import Model
+        b = load_bundle(args.model)
+        cfg, warn = hw_config(b, b.cfg.replace(sensor_w=w, sensor_h=h))
+        for line in warn:
+            print(f"warning: {line}")
+        model = Model(b.params, b.class_names)
+    elif args.config:
         cfg = get_config(args.config).replace(sensor_w=w, sensor_h=h)
     else:
-        spec = D.DATASETS[ds or "synth"]
-        cfg = D.dataset_config(spec).replace(sensor_w=w, sensor_h=h)
+        from efgcn.model import data as D
+        cfg = D.dataset_config(D.DATASETS[dataset or "synth"]).replace(sensor_w=w, sensor_h=h)
     if args.window_us:
         cfg = cfg.replace(time_window_us=args.window_us)
-    out = args.out or (args.file.rsplit(".", 1)[0] + ".png")
-    info = render(ev, cfg, out, title=f"{args.file} ({cfg.name})")
+    return cfg, model
+
+
+def _show(args) -> int:
+    from efgcn.plots import show as S
+    if args.model and not args.animate:
+        raise S.ShowError("--model draws predictions per frame: use it with --animate OUT.gif")
+    ev, (w, h), dataset = _load(args.file, args.sensor)
+    cfg, model = _config(args, w, h, dataset)
+    try:
+        if args.animate:
+            if args.window is not None:
+                raise S.ShowError("--window picks one picture; an animation starts at the "
+                                  "first event or at --t0")
+            info = S.animate(ev, cfg, args.animate, frames=args.frames, t0_us=args.t0,
+                             model=model, max_edges=args.max_edges or 4000, fps=args.fps,
+                             still=args.still)
+            print(f"wrote {args.animate}: {info['frames']} frames (output periods "
+                  f"{info['periods'][0]}..{info['periods'][-1]}, TW/4 = "
+                  f"{cfg.time_window_us // 4} us each)"
+                  + (f"; predictions {info['predictions']}" if model else "")
+                  + (f"; last frame {args.still}" if args.still else ""))
+            return 0
+        out = args.out or str(Path(args.file).with_suffix(".png"))
+        info = S.render_window(ev, cfg, out, window=args.window, t0_us=args.t0,
+                               max_edges=args.max_edges or 20_000,
+                               title=f"{args.file} ({cfg.name}, β {cfg.beta}, TIME_WINDOW "
+                                     f"{cfg.time_window_us / 1000:g} ms)")
+    except S.ShowError as exc:
+        raise S.ShowError(f"{args.file}: {exc}") from None
     print(f"wrote {out}: " + ", ".join(f"{k} {v}" for k, v in info.items()))
     return 0
 
 
 def register(sub) -> None:
-    p = sub.add_parser("show", help="render an event file's first window and its graphs (PNG)")
+    p = sub.add_parser("show", help="render a window of an event file and its graphs (PNG), "
+                                    "or animate the stream (GIF/MP4)")
     p.add_argument("file", help=".evt, .txt (needs --sensor), .dat (N-Cars), .bin (N-Caltech), "
                                 ".aedat (DVS128)")
     p.add_argument("--config", help="configuration (beta, window); default: the dataset's")
     p.add_argument("--sensor", help="WxH")
-    p.add_argument("--window-us", dest="window_us", type=int)
+    p.add_argument("--window-us", dest="window_us", type=int, help="TIME_WINDOW override (us)")
+    p.add_argument("--window", type=int, metavar="K",
+                   help="draw window K (windows of TIME_WINDOW from the first event; default 0)")
+    p.add_argument("--t0", type=int, metavar="US", help="draw the window starting at US "
+                   "(file time); with --animate: start the animation there")
+    p.add_argument("--max-edges", dest="max_edges", type=int, metavar="N",
+                   help="edges drawn per graph, evenly subsampled (default 20000; animation "
+                        "4000)")
     p.add_argument("-o", "--out", help="PNG path (default: next to the file)")
-    p.set_defaults(func=_model_show)
+    p.add_argument("--animate", metavar="OUT", help="write an animation (.gif, or .mp4 with "
+                   "ffmpeg): a sliding TIME_WINDOW in steps of TW/4")
+    p.add_argument("--frames", type=int, default=20, help="animation frames (default 20)")
+    p.add_argument("--fps", type=float, default=3.0, help="animation frames per second")
+    p.add_argument("--model", metavar="BUNDLE", help="with --animate: the golden model runs "
+                   "this bundle and each frame shows its prediction")
+    p.add_argument("--still", metavar="PNG", help="with --animate: also write the last frame")
+    p.set_defaults(func=_show)
