@@ -129,7 +129,7 @@ def as_events(a, source: str | None = None) -> np.ndarray:
     missing = [f for f in ("x", "y", "t", "p") if f not in cols]
     if missing:
         raise EventFileError(f"{where}not an event array: {desc} lacks field(s) "
-                             f"{', '.join(missing)} (need x, y, t, p; kind optional)",
+                             f"{', '.join(missing)} (kind is optional)",
                              source=source, field=missing[0])
     n = cols["t"].size
     for f, col in cols.items():
