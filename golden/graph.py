@@ -125,15 +125,15 @@ def segment_starts(events: np.ndarray) -> np.ndarray:
 MAX_DT = np.array([int(np.sqrt(R2 - dx * dx - dy * dy)) for dx, dy in EDGE_OFFSETS], np.int32)
 
 
-def edge_slots(cfg: Config, tokens: np.ndarray) -> EdgeSlots:
-    """Vectorised edge generation; equal to `edge_slots_reference` (tested)."""
-    ev = tokens[tokens["kind"] == TOK_EVENT]
+def slot_records(cfg: Config, ev: np.ndarray) -> np.ndarray:
+    """[N, 29] uint8 slot records {pol, dt[1:0], connected} (0 when not connected) of the
+    EVENT tokens `ev` of one stream, vectorised."""
     n = len(ev)
     mask = (1 << cfg.tick_bits) - 1
     tick = (ev["tick"] & mask).astype(np.int32)
     word = tick << 1 | ev["p"].astype(np.int32)                  # NM word {tick, p}
     start = segment_starts(ev)
-    rec = np.empty((n, N_SLOTS), np.uint8)                        # {pol, dt[1:0], connected}
+    rec = np.empty((n, N_SLOTS), np.uint8)
     for a, b, src in neighbour_sources(cfg, ev):
         w = word.take(src)                 # src = -1 reads the last word; masked below
         d = (tick[a:b, None] - (w >> 1)) & mask
@@ -141,7 +141,61 @@ def edge_slots(cfg: Config, tokens: np.ndarray) -> EdgeSlots:
         r = (((w & 1) << 2 | d) << 1 | 1)
         r *= ok
         rec[a:b] = r
+    return rec
+
+
+def slots_from_records(rec: np.ndarray) -> EdgeSlots:
     return EdgeSlots((rec & 1).astype(bool), (rec >> 1) & 3, rec >> 3)
+
+
+def edge_slots(cfg: Config, tokens: np.ndarray) -> EdgeSlots:
+    """Vectorised edge generation; equal to `edge_slots_reference` (tested)."""
+    return slots_from_records(slot_records(cfg, tokens[tokens["kind"] == TOK_EVENT]))
+
+
+class NeighbourhoodMatrix:
+    """The NM carried from one chunk of EVENT tokens to the next (streaming edge generation).
+    Before a chunk, the stored words of the segment still open become pseudo-events in front of
+    it (one per occupied cell, in the same segment), so `slot_records` sees exactly the
+    matrix the hardware holds; after it, the last write of each cell is kept."""
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.seg = -1                                     # segment the stored words belong to
+        self.word = np.full(cfg.beta * cfg.beta, -1, np.int64)   # {tick, p}; -1 unoccupied
+
+    def records(self, ev: np.ndarray) -> np.ndarray:
+        """Slot records of the next chunk of EVENT tokens (in stream order)."""
+        if not len(ev):
+            return np.zeros((0, N_SLOTS), np.uint8)
+        beta = self.cfg.beta
+        keep = int(ev["seg"][0]) == self.seg
+        cells = np.flatnonzero(self.word >= 0) if keep else np.zeros(0, np.int64)
+        pseudo = np.zeros(cells.size, ev.dtype)
+        pseudo["kind"], pseudo["seg"] = TOK_EVENT, self.seg
+        pseudo["x"], pseudo["y"] = cells % beta, cells // beta
+        pseudo["tick"], pseudo["p"] = self.word[cells] >> 1, self.word[cells] & 1
+        rec = slot_records(self.cfg, np.concatenate([pseudo, ev]) if cells.size else ev)
+        rec = rec[cells.size:]
+        last = int(ev["seg"][-1])
+        if last != self.seg:
+            self.word[:] = -1
+            self.seg = last
+        sel = np.flatnonzero(ev["seg"] == last)
+        cell = ev["y"][sel].astype(np.int64) * beta + ev["x"][sel]
+        lastw = np.full(beta * beta, -1, np.int64)
+        np.maximum.at(lastw, cell, sel)                   # last event of each cell
+        hit = np.flatnonzero(lastw >= 0)
+        e = ev[lastw[hit]]
+        mask = (1 << self.cfg.tick_bits) - 1
+        self.word[hit] = (e["tick"].astype(np.int64) & mask) << 1 | e["p"]
+        return rec
+
+    def reset_to(self, seg: int) -> None:
+        """Segments before `seg` are over (a RESET): forget their words."""
+        if seg != self.seg:
+            self.word[:] = -1
+            self.seg = seg
 
 
 def edge_list(cfg: Config, slots: EdgeSlots, events: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

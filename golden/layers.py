@@ -58,34 +58,90 @@ def conv1_tables(lp: LayerParams, pol_code: tuple[int, int]) -> tuple[np.ndarray
 def conv1(lp: LayerParams, pol_code: tuple[int, int], events: np.ndarray,
           slots: EdgeSlots) -> np.ndarray:
     """[N, dim] output codes: max over the self loop and the connected slots, floored at zp."""
+    return conv1_records(lp, pol_code, events, slot_record_array(slots))
+
+
+def slot_record_array(slots: EdgeSlots) -> np.ndarray:
+    """[N, 29] uint8 records {pol, dt[1:0], connected}, 0 when not connected."""
+    c = slots.connected.astype(np.uint8)
+    return (c | slots.dt.astype(np.uint8) << 1 | slots.pol.astype(np.uint8) << 3) * c
+
+
+SUB = 1 << 15            # events per vectorised step: bounds the [n, 29, dim] temporaries
+
+
+def conv1_records(lp: LayerParams, pol_code: tuple[int, int], events: np.ndarray,
+                  rec: np.ndarray) -> np.ndarray:
+    """conv1 from slot records: every message code is looked up by (slot, record) in a table
+    (unconnected records give 0, below every code), then max over the 29 slots."""
     nb, me = conv1_tables(lp, pol_code)
+    r = np.arange(16)
+    table = np.where((r & 1)[None, :, None] != 0, nb[:, (r >> 1) & 3, r >> 3], 0)  # [29, 16, dim]
+    table = table.reshape(N_SLOTS * 16, -1).astype(np.uint8)
+    base = (np.arange(N_SLOTS) * 16).astype(np.int32)
     out = np.maximum(me[events["p"].astype(np.int64)], lp.zp_out)
-    for s in range(N_SLOTS):
-        c = slots.connected[:, s]
-        if c.any():
-            m = nb[s, slots.dt[c, s].astype(np.int64), slots.pol[c, s].astype(np.int64)]
-            out[c] = np.maximum(out[c], m)
+    for a in range(0, len(rec), SUB):
+        m = table[rec[a:a + SUB].astype(np.int32) + base].max(axis=1)
+        out[a:a + SUB] = np.maximum(out[a:a + SUB], m)
     return out
 
 
 # ---- pool1 (4x4x4, event by event read-modify-write) ----------------------------------------
 def event_adjacency(cfg: Config, events: np.ndarray, slots: EdgeSlots) -> np.ndarray:
     """18-bit pooled adjacency contributed by each event (contracts §6)."""
+    return event_adjacency_records(events, slot_record_array(slots))
+
+
+def _adjacency_table() -> np.ndarray:
+    """[64 (x%4, y%4, tick%4), 29 slots, 16 records] -> the bit a connected slot sets, as a
+    mask (0 for an unconnected record): pdx = (x%4 + dx)//4, pdt = 1 iff tick%4 < dt."""
+    ctx = np.arange(64)
+    xm, ym, tm = ctx[:, None, None] >> 4, (ctx[:, None, None] >> 2) & 3, ctx[:, None, None] & 3
+    r = np.arange(16)[None, None, :]
+    dt = (r >> 1) & 3
+    pdx = (xm + DX[None, :, None]) // 4
+    pdy = (ym + DY[None, :, None]) // 4
+    pdt = (tm < dt).astype(np.int64)
+    bit = 9 * pdt + 3 * (pdy + 1) + (pdx + 1)
+    return np.where((r & 1) != 0, np.left_shift(1, bit), 0).astype(np.int32)
+
+
+_ADJ_TABLE = _adjacency_table().reshape(-1)
+
+
+def event_adjacency_records(events: np.ndarray, rec: np.ndarray) -> np.ndarray:
+    """event_adjacency from slot records (one table look-up per slot)."""
     x, y, tick = (events[k].astype(np.int64) for k in ("x", "y", "tick"))
+    ctx = ((x & 3) << 4 | (y & 3) << 2 | (tick & 3)) * (N_SLOTS * 16)
+    base = np.arange(N_SLOTS, dtype=np.int64) * 16
     adj = np.full(len(events), SELF, np.int64)
-    for s in range(N_SLOTS):
-        c = slots.connected[:, s]
-        pdx = (x + DX[s]) // 4 - x // 4
-        pdy = (y + DY[s]) // 4 - y // 4
-        pdt = tick // 4 - (tick - slots.dt[:, s].astype(np.int64)) // 4
-        bit = 9 * pdt + 3 * (pdy + 1) + (pdx + 1)
-        adj |= np.where(c, np.left_shift(1, bit), 0)
+    for a in range(0, len(rec), SUB):
+        idx = ctx[a:a + SUB, None] + base + rec[a:a + SUB]
+        adj[a:a + SUB] |= np.bitwise_or.reduce(_ADJ_TABLE[idx], axis=1)
     return adj
+
+
+def group_ids(*keys: np.ndarray) -> np.ndarray:
+    """Dense id of each row's key tuple (equal tuples, equal ids; ids in sorted key order).
+    No packing of keys into one integer, so no key ever collides."""
+    n = len(keys[0])
+    if n == 0:
+        return np.zeros(0, np.int64)
+    order = np.lexsort(keys[::-1])
+    change = np.zeros(n, bool)
+    for k in keys:
+        ks = k[order]
+        change[1:] |= ks[1:] != ks[:-1]
+    ids = np.empty(n, np.int64)
+    ids[order] = np.cumsum(change)
+    return ids
 
 
 def running_max_by_group(group: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Running max of `values` within runs of equal `group`, in array order (values >= 0).
     Rows are sorted stably by group; an offset per group makes one accumulate do it."""
+    if len(group) == 0:
+        return values.copy()
     order = np.argsort(group, kind="stable")
     g = group[order]
     rank = np.cumsum(np.concatenate([[0], g[1:] != g[:-1]]))
@@ -103,7 +159,7 @@ def pool1_writes(cfg: Config, events: np.ndarray, feats: np.ndarray,
     (address (y//4)*G1 + x//4, adjacency after OR, features after max)."""
     g1 = cfg.beta // 4
     addr = (events["y"].astype(np.int64) // 4) * g1 + events["x"].astype(np.int64) // 4
-    group = (events["seg"].astype(np.int64) << 40) + (events["chan"].astype(np.int64) << 20) + addr
+    group = group_ids(events["seg"].astype(np.int64), events["chan"].astype(np.int64), addr)
     eadj = event_adjacency(cfg, events, slots)
     bits = (eadj[:, None] >> np.arange(ADJ_BITS)) & 1
     adj_run = (running_max_by_group(group, bits) << np.arange(ADJ_BITS)).sum(axis=1)
@@ -123,70 +179,154 @@ def pool1_channel(cfg: Config, seg: int, chan: int, events: np.ndarray, feats: n
     return ch
 
 
+def pool1_channels(cfg: Config, events: np.ndarray, feats: np.ndarray,
+                   eadj: np.ndarray) -> list[Channel]:
+    """pool1 contents of every (seg, chan) that has events in `events` (events in stream
+    order, so grouped by channel), in order: one sort, then OR / max per cell. Linear in the
+    events; cost per channel only for channels that hold events."""
+    n = len(events)
+    if n == 0:
+        return []
+    g1 = cfg.beta // 4
+    seg, chan = events["seg"].astype(np.int64), events["chan"].astype(np.int64)
+    first = np.ones(n, bool)
+    first[1:] = (seg[1:] != seg[:-1]) | (chan[1:] != chan[:-1])
+    lid = np.cumsum(first) - 1                              # channel, local to this call
+    addr = (events["y"].astype(np.int64) // 4) * g1 + events["x"].astype(np.int64) // 4
+    key = lid * (g1 * g1) + addr                            # lid < n, addr < g1^2: no collision
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    cut = np.flatnonzero(np.concatenate([[True], k[1:] != k[:-1]]))
+    adj = np.bitwise_or.reduceat(eadj[order], cut)
+    feat = np.maximum.reduceat(feats[order].astype(np.int64), cut, axis=0)
+    cell_lid, cell_addr = k[cut] // (g1 * g1), k[cut] % (g1 * g1)
+    heads = np.flatnonzero(first)
+    bounds = np.searchsorted(cell_lid, np.arange(len(heads) + 1))
+    out = []
+    for j, h in enumerate(heads):
+        ch = Channel.empty(int(seg[h]), int(chan[h]), g1, feats.shape[1])
+        a, b = bounds[j], bounds[j + 1]
+        ch.adj.reshape(-1)[cell_addr[a:b]] = adj[a:b]
+        ch.feat.reshape(-1, feats.shape[1])[cell_addr[a:b]] = feat[a:b]
+        out.append(ch)
+    return out
+
+
+def merge_channels(a: Channel, b: Channel) -> Channel:
+    """One channel from two parts of its events (OR of adjacency, max of features)."""
+    return Channel(a.seg, a.index, a.adj | b.adj, np.maximum(a.feat, b.feat))
+
+
 # ---- synchronous conv (one temporal channel) ------------------------------------------------
+def project(lp: LayerParams, zp_in: int, ch: Channel | None, g: int) -> np.ndarray:
+    """Feature part of every message from channel ch: [(G+2)^2, dim] int64, (q - zp_in) @ Wf
+    per cell, zero padded by 1 (and all zero for no channel). Exact: |sum| < 2^53."""
+    out = np.zeros((g + 2, g + 2, lp.dim), np.int64)
+    if ch is not None:
+        d_in = ch.feat.shape[2]
+        wf = lp.weight[:, :d_in].T.astype(np.float64)
+        ex = ch.exists
+        if ch.feat[~ex].any():                   # unusual: data in cells that do not exist
+            out[1:-1, 1:-1] = ((ch.feat - zp_in).astype(np.float64) @ wf).astype(np.int64)
+        else:                                    # absent cells hold 0: one row for them all
+            out[1:-1, 1:-1] = (np.full(d_in, -zp_in, np.float64) @ wf).astype(np.int64)
+            ys, xs = np.nonzero(ex)
+            out[ys + 1, xs + 1] = ((ch.feat[ys, xs] - zp_in).astype(np.float64) @ wf
+                                   ).astype(np.int64)
+    return out.reshape(-1, lp.dim)
+
+
+_BIT_DX = np.array([adj_offset(b)[0] for b in range(ADJ_BITS)], np.int64)
+_BIT_DY = np.array([adj_offset(b)[1] for b in range(ADJ_BITS)], np.int64)
+_BIT_DT = np.array([adj_offset(b)[2] for b in range(ADJ_BITS)], np.int64)
+
+
+def message_constants(lp: LayerParams) -> np.ndarray:
+    """[18, dim]: bias + the position part of the message of each adjacency bit."""
+    pos = np.stack([signed_code(lp.pos_code, _BIT_DX), signed_code(lp.pos_code, _BIT_DY),
+                    -signed_code(lp.dt_code, _BIT_DT)], axis=1)
+    d_in = lp.weight.shape[1] - 3
+    return pos @ lp.weight[:, d_in:].T + lp.bias
+
+
 def sync_conv(lp: LayerParams, zp_in: int, cur: Channel, prev: Channel | None) -> Channel:
     """PointNetConv over one channel (contracts §7). Linear, so the feature part of every
-    message is computed once per source vertex and shifted into place per adjacency bit."""
+    message is computed once per source vertex and looked up per adjacency bit."""
     g = cur.adj.shape[0]
-    d_in = cur.feat.shape[2]
-    wf, wp = lp.weight[:, :d_in], lp.weight[:, d_in:]
+    return sync_conv_projected(lp, cur, project(lp, zp_in, cur, g), project(lp, zp_in, prev, g))
+
+
+def sync_conv_projected(lp: LayerParams, cur: Channel, proj_cur: np.ndarray,
+                        proj_prev: np.ndarray, consts: np.ndarray | None = None) -> Channel:
+    """sync_conv with the projections of cur and prev given (the streaming pipeline keeps the
+    projection of a channel for the next one). Work per message, none for absent vertices."""
+    g = cur.adj.shape[0]
     exists = cur.exists
-
-    def project(ch):                               # [G+2, G+2, dim], zero padded by 1
-        if ch is None:
-            return np.zeros((g + 2, g + 2, lp.dim), np.int64)
-        pr = ((ch.feat - zp_in).astype(np.float64) @ wf.T.astype(np.float64)).astype(np.int64)
-        return np.pad(pr, ((1, 1), (1, 1), (0, 0)))   # exact: |sum| < 2^53
-
-    proj = (project(cur), project(prev))
     out = np.zeros((g, g, lp.dim), np.int64)
-    out[exists] = lp.zp_out
-    for bit in range(ADJ_BITS):
-        dx, dy, dt = adj_offset(bit)
-        has = exists & (((cur.adj >> bit) & 1) != 0)
-        if not has.any():
-            continue
-        shifted = proj[dt][1 + dy:1 + dy + g, 1 + dx:1 + dx + g]
-        pos = np.array([signed_code(lp.pos_code, dx), signed_code(lp.pos_code, dy),
-                        -signed_code(lp.dt_code, dt)], np.int64)
-        acc = shifted[has] + (wp @ pos) + lp.bias
-        q = requantise(acc, lp.mult, lp.shift, lp.zp_out, lp.bits)
-        out[has] = np.maximum(out[has], q)
+    ys, xs = np.nonzero(exists)
+    if ys.size:
+        consts = message_constants(lp) if consts is None else consts
+        a = cur.adj[ys, xs]
+        vi, bi = np.nonzero((a[:, None] >> np.arange(ADJ_BITS)) & 1)
+        gp = g + 2
+        idx = ((ys[vi] + 1 + _BIT_DY[bi]) * gp + xs[vi] + 1 + _BIT_DX[bi])
+        src = np.empty((idx.size, lp.dim), np.int64)
+        now = _BIT_DT[bi] == 0
+        src[now] = proj_cur.take(idx[now], axis=0)
+        src[~now] = proj_prev.take(idx[~now], axis=0)
+        q = requantise(src + consts[bi], lp.mult, lp.shift, lp.zp_out, lp.bits)
+        starts = np.flatnonzero(np.concatenate([[True], vi[1:] != vi[:-1]]))
+        out[ys, xs] = np.maximum(np.maximum.reduceat(q, starts, axis=0), lp.zp_out)
     return Channel(cur.seg, cur.index, np.where(exists, cur.adj, 0), out)
 
 
 # ---- pool2 (2x2x2) and the final pool --------------------------------------------------------
-def pool_channels(parts: list[Channel], factor: int, seg: int, index: int) -> Channel:
+def _pool_bit_table(factor: int) -> np.ndarray:
+    """[factor (t position), factor (x % f), factor (y % f), 18 bits] -> the pooled bit of an
+    input bit (dx, dy, dt): pdx = (x%f + dx)//f, pdy likewise, pdt = 1 iff tpos - dt < 0;
+    the self bit maps to itself."""
+    t = np.arange(factor)[:, None, None, None]
+    xm = np.arange(factor)[None, :, None, None]
+    ym = np.arange(factor)[None, None, :, None]
+    pdx = (xm + _BIT_DX) // factor
+    pdy = (ym + _BIT_DY) // factor
+    pdt = ((t - _BIT_DT) < 0).astype(np.int64)
+    return 9 * pdt + 3 * (pdy + 1) + (pdx + 1)
+
+
+_POOL_TABLES: dict[int, np.ndarray] = {}
+
+
+def pool_channels(parts: list[Channel | None], factor: int, seg: int, index: int) -> Channel:
     """Pool `factor` consecutive channels by `factor` in x, y, t (contracts §8); parts are
-    the input channels index*factor ... index*factor + factor - 1 in order."""
-    g = parts[0].adj.shape[0]
-    go = g // factor
-    out = Channel.empty(seg, index, go, parts[0].feat.shape[2])
-    ys, xs = np.mgrid[0:g, 0:g]
+    the input channels index*factor ... index*factor + factor - 1 in order (None: an empty
+    channel, which contributes nothing)."""
+    real = [ch for ch in parts if ch is not None]
+    g = real[0].adj.shape[0] if real else 0
+    dim = real[0].feat.shape[2] if real else 0
+    out = Channel.empty(seg, index, g // factor, dim)
+    table = _POOL_TABLES.get(factor)
+    if table is None:
+        table = _POOL_TABLES[factor] = _pool_bit_table(factor)
     for tpos, ch in enumerate(parts):
-        ex = ch.exists
-        if not ex.any():
+        if ch is None:
             continue
-        y, x = ys[ex], xs[ex]
-        adj = np.full(y.size, SELF, np.int64)
-        for bit in range(ADJ_BITS):
-            if bit == ADJ_SELF_BIT:
-                continue
-            dx, dy, dt = adj_offset(bit)
-            has = ((ch.adj[ex] >> bit) & 1) != 0
-            pdx = (x + dx) // factor - x // factor
-            pdy = (y + dy) // factor - y // factor
-            pdt = 1 if (tpos - dt) < 0 else 0
-            b = 9 * pdt + 3 * (pdy + 1) + (pdx + 1)
-            adj |= np.where(has, np.left_shift(1, b), 0)
-        np.bitwise_or.at(out.adj, (y // factor, x // factor), adj)
-        np.maximum.at(out.feat, (y // factor, x // factor), ch.feat[ex])
+        ys, xs = np.nonzero(ch.exists)
+        if not ys.size:
+            continue
+        a = ch.adj[ys, xs]
+        bits = (a[:, None] >> np.arange(ADJ_BITS)) & 1
+        masks = bits << table[tpos, xs % factor, ys % factor]
+        adj = np.bitwise_or.reduce(masks, axis=1) | SELF
+        np.bitwise_or.at(out.adj, (ys // factor, xs // factor), adj)
+        np.maximum.at(out.feat, (ys // factor, xs // factor), ch.feat[ys, xs])
     return out
 
 
-def output_grid(cfg: Config, parts: list[Channel], zp5: int) -> np.ndarray:
-    """Final pool of p_out conv5 channels into the [4, 4, dim] grid; empty cells hold zp5."""
-    grid = pool_channels(parts, cfg.p_out, parts[0].seg, 0)
+def output_grid(cfg: Config, parts: list[Channel | None], zp5: int) -> np.ndarray:
+    """Final pool of p_out conv5 channels into the [4, 4, dim] grid; empty cells hold zp5
+    (a None part is an empty channel; at least one part is a Channel)."""
+    grid = pool_channels(parts, cfg.p_out, next(p.seg for p in parts if p is not None), 0)
     return np.where(grid.exists[..., None], np.maximum(grid.feat, zp5), zp5)
 
 

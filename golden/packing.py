@@ -32,6 +32,111 @@ def pack_events(events: np.ndarray) -> np.ndarray:
     return pack_input(events["kind"], events["t"], events["x"], events["y"], events["p"])
 
 
+# Host side: event records -> input beats. The 32-bit beat carries a step of less than 2^31
+# us (contracts §3); a longer silence in a file becomes ADVANCE beats, each less than 2^31 us
+# after the one before, so a gap of any length reaches the core exactly.
+MAX_STEP = (1 << 31) - 1
+
+
+class BeatMaker:
+    """Converts event records (efgcn.events arrays) to input-beat fields chunk by chunk,
+    inserting ADVANCE beats at m + k*MAX_STEP before a timed record whose timestamp is 2^31 us
+    or more after m, the latest accepted-looking timed record of its segment (EVENT inside the
+    sensor, or ADVANCE). Exact for records whose timestamps never go backwards within a
+    segment (every validated file); other records go through unchanged, and the core decides
+    on their 32-bit timestamp as always."""
+
+    def __init__(self, sensor_w: int, sensor_h: int):
+        self.w, self.h = sensor_w, sensor_h
+        self.m: int | None = None        # latest timed t of the open segment; None: none yet
+        self.base = 0                    # input index of the next record
+
+    def fields(self, events: np.ndarray) -> tuple:
+        """Normaliser.feed arguments for the next chunk of records: (kind, ts mod 2^32, x, y,
+        p, malformed, record index of each beat; an inserted beat reports the record it
+        precedes)."""
+        n = len(events)
+        kind = events["kind"].astype(np.uint8)
+        t = events["t"].astype(np.uint64)
+        x, y = events["x"].astype(np.int64), events["y"].astype(np.int64)
+        p = events["p"].astype(np.int64)
+        src = np.arange(self.base, self.base + n, dtype=np.int64)
+        self.base += n
+        timed = ((kind == KIND_EVENT) & (x < self.w) & (y < self.h)) | (kind == KIND_ADVANCE)
+        is_reset = kind == KIND_RESET
+        ins_at, ins_t = self._gaps(t, timed, is_reset)
+        ts = (t & np.uint64(TS_MASK)).astype(np.int64)
+        if ins_at.size:                  # rare: insert ADVANCE beats before records ins_at
+            pos = np.searchsorted(ins_at, np.arange(n), side="right") + np.arange(n)
+            m = n + ins_at.size
+            k2, ts2 = np.full(m, KIND_ADVANCE, np.uint8), np.zeros(m, np.int64)
+            x2, y2, p2 = np.zeros(m, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64)
+            src2 = np.empty(m, np.int64)
+            k2[pos], ts2[pos], x2[pos], y2[pos], p2[pos], src2[pos] = kind, ts, x, y, p, src
+            ipos = np.setdiff1d(np.arange(m), pos, assume_unique=True)
+            ts2[ipos] = (ins_t & np.uint64(TS_MASK)).astype(np.int64)
+            src2[ipos] = src[ins_at]
+            kind, ts, x, y, p, src = k2, ts2, x2, y2, p2, src2
+        return kind, ts, x, y, p, np.zeros(kind.size, bool), src
+
+    def _gaps(self, t, timed, is_reset) -> tuple[np.ndarray, np.ndarray]:
+        """(record index, ADVANCE time) of every beat to insert, in order."""
+        ti = np.flatnonzero(timed)
+        seg = np.cumsum(is_reset)[ti]                 # resets before each timed record
+        tt = t[ti]
+        first = np.ones(ti.size, bool)
+        first[1:] = seg[1:] != seg[:-1]
+        carried = (seg == 0) & (self.m is not None)   # continues the previous chunk's segment
+        prev = np.concatenate([[0], tt[:-1]]).astype(np.uint64)
+        if self.m is not None and ti.size:
+            prev[0] = self.m
+        has_prev = ~first | carried
+        fwd = tt >= prev
+        big = has_prev & fwd & (tt - prev >= np.uint64(1 << 31))
+        if is_reset.any():
+            last_reset = int(np.flatnonzero(is_reset)[-1])
+            tail = ti > last_reset
+            self_m = int(tt[tail].max()) if tail.any() else None
+        else:
+            self_m = max(self.m, int(tt.max())) if (self.m is not None and ti.size) else \
+                (int(tt.max()) if ti.size else self.m)
+        if not big.any():              # the running maximum is >= prev: no gap anywhere
+            self.m = self_m
+            return np.zeros(0, np.int64), np.zeros(0, np.uint64)
+        if np.all(fwd | ~has_prev):      # never backwards: the running maximum is prev
+            self.m = self_m
+            at, when = [], []
+            for j in np.flatnonzero(big):
+                v, m = int(tt[j]), int(prev[j])
+                k = -(-(v - m - (1 << 31) + 1) // MAX_STEP)
+                at.append(np.full(k, ti[j], np.int64))
+                when.append(m + MAX_STEP * np.arange(1, k + 1, dtype=object))
+            return np.concatenate(at), np.concatenate(when).astype(np.uint64)
+        # exact running maximum per segment (timestamps that go backwards, or gaps to fill)
+        at, when = [], []
+        m = self.m
+        for j in range(ti.size):
+            if first[j] and not carried[j]:
+                m = None
+            v = int(tt[j])
+            if m is not None and v - m >= 1 << 31:
+                k = -(-(v - m - (1 << 31) + 1) // MAX_STEP)
+                at += [int(ti[j])] * k
+                when += [m + MAX_STEP * i for i in range(1, k + 1)]
+                m += MAX_STEP * k
+            m = v if m is None else max(m, v)
+        self.m = m if not is_reset.any() or (ti.size and ti[-1] > np.flatnonzero(is_reset)[-1]) \
+            else None
+        return np.array(at, np.int64), np.array(when, np.uint64)
+
+
+def events_to_beats(events: np.ndarray, sensor_w: int, sensor_h: int) -> np.ndarray:
+    """Input beats for an event array as the host sends them (BeatMaker: ADVANCE beats fill
+    gaps of 2^31 us or more)."""
+    kind, ts, x, y, p, _, _ = BeatMaker(sensor_w, sensor_h).fields(events)
+    return pack_input(kind, ts, x, y, p)
+
+
 def unpack_input(beats) -> dict[str, np.ndarray]:
     """Fields of input beats; `malformed` marks kind 3 or reserved bits set."""
     b = np.asarray(beats, dtype=np.uint64)
