@@ -1,6 +1,7 @@
 """`efgcn bench`: benchmarks."""
 from __future__ import annotations
 
+
 def _bench_golden(args) -> int:
     from efgcn.bench import bench_golden
     bench_golden(args.config, args.n, args.out)

@@ -38,7 +38,8 @@ def _run(args) -> int:
         require(*BACKEND_NEEDS[args.backend], what=f"efgcn run --backend {args.backend}")
     if args.model:
         from efgcn.bundle import hw_config, load_bundle
-        b = load_bundle(args.model)
+        from efgcn.models import resolve
+        b = load_bundle(resolve(args.model))
         cfg, warns = hw_config(b, get_config(args.config) if args.config else None)
         params, names = b.params, b.class_names
     else:
@@ -84,7 +85,8 @@ def register(sub) -> None:
                                    "print predictions with timestamps")
     p.add_argument("file", help="event file (.evt or text)")
     p.add_argument("--backend", choices=["golden", "sim", "pynq"], default="golden")
-    p.add_argument("--model", help="quantised model bundle (default: random parameters)")
+    p.add_argument("--model", help="quantised model bundle: a folder or a shipped name such as "
+                                   "synth-b (default: random parameters)")
     p.add_argument("--config", help="preset (default: the bundle's own, else b-128-100ms)")
     p.add_argument("--bitfile", help="pynq backend: the overlay .bit (with its .hwh beside it)")
     p.add_argument("--seed", type=int, default=0)
