@@ -1,8 +1,8 @@
 """Training and evaluation: float epochs, then quantisation-aware epochs, export, and the
 float / fake-quant / integer (golden) accuracies side by side (docs/model.md).
 
-Adam with an ExponentialLR schedule (paper §5.1), float epochs then QAT epochs (defaults
-100 + 50), augmentation (flip along x except MNIST-DVS, rotation about the event centroid,
+Adam with an ExponentialLR schedule (paper §5.1), float epochs then QAT epochs (defaults:
+the paper's 100 + 50 for recorded datasets, 24 + 6 for synth; options.SCHEDULES), augmentation (flip along x except MNIST-DVS, rotation about the event centroid,
 timestamps unchanged), a checkpoint after every epoch (resume continues it exactly: the
 resumed run writes the same bundle, byte for byte), a metrics JSON per run, CPU by default and
 CUDA when present.
@@ -333,6 +333,7 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
         pool.replay(len(metrics["epochs"]))
     elapsed0 = metrics.get("train_seconds", 0.0)
     t_train = time.time()
+    live_bar = None
     try:
         for ph in ("float", "qat"):
             n_ep = tc.epochs if ph == "float" else tc.qat_epochs
@@ -362,6 +363,7 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                 order = rng.permutation(g.n)
                 nb = (g.n + tc.batch_size - 1) // tc.batch_size
                 it = range(nb) if bar is None else bar(range(nb), desc=f"{ph} {ep + 1}/{n_ep}")
+                live_bar = it if bar is not None else None
                 loss_sum = correct = seen = 0
                 for k in it:
                     idx = order[k * tc.batch_size:(k + 1) * tc.batch_size]
@@ -398,6 +400,8 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                                                 test_g.labels)
                 _save_ckpt(out / FLOAT_MODEL, model.state_dict())
     finally:
+        if live_bar is not None:
+            live_bar.close()          # clears the bar, so an interruption's line stands alone
         pool.close()
     metrics["train_seconds"] = elapsed0 + time.time() - t_train
     if not bool(model.observed):                      # no QAT epochs: calibrate for export
