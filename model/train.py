@@ -2,8 +2,9 @@
 float / fake-quant / integer (golden) accuracies side by side (docs/model.md).
 
 Adam with an ExponentialLR schedule (paper §5.1), float epochs then QAT epochs (defaults:
-the paper's 100 + 50 for recorded datasets, 24 + 6 for synth; options.SCHEDULES), augmentation (flip along x except MNIST-DVS, rotation about the event centroid,
-timestamps unchanged), a checkpoint after every epoch (resume continues it exactly: the
+the paper's 100 + 50 for recorded datasets, 24 + 6 for synth; options.SCHEDULES),
+augmentation (flip along x except MNIST-DVS, rotation about the event centroid, timestamps
+unchanged), a checkpoint after every epoch (resume continues it exactly: the
 resumed run writes the same bundle, byte for byte), a metrics JSON per run, CPU by default and
 CUDA when present.
 
