@@ -238,7 +238,9 @@ def test_missing_optional_library(tmp_path, monkeypatch):
     e = err_of(E.read_events, tmp_path / "rec.aedat4")
     assert str(e) == (f"{tmp_path / 'rec.aedat4'}: reading AEDAT4 needs the 'formats' extra: "
                       f"pip install 'efgcn[formats]'")
-    one_line(err_of(E.read_events, f3), "rec3.raw", "reading EVT3", "'formats' extra")
+    assert xytp(E.read_events(f3)[0]) == EVT3_EXPECT                 # our decoder: numpy only
+    one_line(err_of(E.write_events, tmp_path / "o.raw", random_events(5), 128, 96),
+             "o.raw: writing EVT3 (Prophesee .raw) needs the 'formats' extra")
     one_line(err_of(E.write_events, tmp_path / "o.h5", random_events(5), 128, 96),
              "o.h5: writing HDF5 needs the 'formats' extra")
     assert not (tmp_path / "o.h5").exists()
@@ -279,7 +281,7 @@ OUT_NAME = {"evt": "o.evt", "txt": "o.txt", "txt-seconds": "o.seconds.txt", "dat
 @pytest.mark.parametrize("fmt", sorted(E.FORMATS))
 def test_convert_round_trip(tmp_path, fmt, capsys):
     spec = E.FORMATS[fmt]
-    if spec.library:
+    if spec.library:                    # installed from requirements.txt; skipped without it
         pytest.importorskip(spec.library)
     w, h = (128, 128) if fmt == "aedat" else (240, 180)
     ev = random_events(400, min(w, 128), min(h, 128), t0=0 if fmt == "ncaltech-bin" else 10_000)
@@ -305,12 +307,28 @@ def test_formats_without_controls_refuse_them(tmp_path):
     assert not (tmp_path / "o.dat").exists()
 
 
-def test_evt3_refuses_steps_it_cannot_hold(tmp_path):
+def test_evt_time_wraps_and_backwards_timestamps(tmp_path):
     pytest.importorskip("faery")
-    ev = E.make_events([1, 2], [1, 2], [0, 1 << 24], [0, 1])
-    one_line(err_of(E.write_events, tmp_path / "o.raw", ev, 8, 8), "o.raw: record 1: field t")
-    E.write_events(tmp_path / "o.raw", ev, 8, 8, fmt="evt2")         # EVT2 holds it
-    assert np.array_equal(E.read_events(tmp_path / "o.raw")[0], ev)
+    # long silences cross the 24-bit EVT3 / 34-bit EVT2 time counters several times
+    t = [1_700_000_000_000_000, 1_700_000_000_000_001, 1_700_000_040_000_000,
+         1_700_003_600_000_000, 1_700_003_600_004_095, 1_700_003_600_004_096]
+    ev = E.make_events([1, 2, 3, 4, 5, 6], [0, 1, 2, 3, 4, 5], t, [0, 1, 0, 1, 0, 1])
+    for name in ("o.evt3.raw", "o.evt2.raw"):
+        E.write_events(tmp_path / name, ev, 8, 8)                        # faery's encoder
+        assert np.array_equal(E.read_events(tmp_path / name)[0], ev), name
+    # a timestamp that goes back is kept as recorded, so validation names it
+    words = [0x80000064, (1 << 28) | (9 << 22) | (3 << 11) | 4, (1 << 28) | (5 << 22) | 4]
+    f = tmp_path / "back.raw"
+    f.write_bytes(EVT2_HEADER + np.array(words, "<u4").tobytes())
+    one_line(err_of(E.read_events, f), "back.raw: record 1: field t: timestamp 6405 goes "
+                                       "backwards (previous 6409 at record 0)")
+    # pixel words before the first TIME_HIGH have no time base: skipped and counted
+    words = [(1 << 28) | (9 << 22) | 4] + EVT2_WORDS
+    f.write_bytes(EVT2_HEADER + np.array(words, "<u4").tobytes())
+    r = E.read_file(f)
+    assert xytp(r.events) == EVT2_EXPECT
+    assert r.notes == {"external triggers skipped": 1,
+                       "pixel events before a time base or address skipped": 1}
 
 
 def test_detect_format_by_content(tmp_path):

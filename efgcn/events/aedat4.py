@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from efgcn.events.optional import need
-from efgcn.events.prophesee_raw import _from_faery, to_faery
+from efgcn.events.prophesee_raw import from_faery, to_faery
 from efgcn.events.records import KIND_EVENT, EventFileError, as_events
 from efgcn.fileio import atomic_write
 
@@ -34,7 +34,7 @@ def read_aedat4(path):
                     skipped += 1
     except (RuntimeError, OSError) as exc:
         raise EventFileError(f"{src}: AEDAT4 decoder: {exc}", source=src, field="file") from None
-    return (_from_faery(parts), tuple(first.dimensions),
+    return (from_faery(parts), tuple(first.dimensions),
             {"other packets skipped (frames, IMU, triggers, other streams)": skipped})
 
 

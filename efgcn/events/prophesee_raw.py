@@ -1,14 +1,28 @@
-"""Prophesee `.raw` recordings in EVT 2.0 and EVT 3.0, decoded and encoded with faery (the
-`formats` extra).
+"""Prophesee `.raw` recordings in EVT 2.0 and EVT 3.0: decoded here with numpy, encoded with
+faery (the `formats` extra).
 
-faery decodes leniently: it skips words of unknown type and a cut-off last word. We scan the
-words first (vectorised) and refuse both, so nothing is dropped silently, and we check that
-faery returned as many pixel events as the words hold. External triggers and the other
-non-pixel words are not EFGCN records; they are skipped and counted (`notes`).
+We decode ourselves because faery's decoder repairs what it should refuse: it skips words of
+unknown type and a cut-off last word, and raises a timestamp that goes backwards to the
+previous one. Ours refuses the first two (one line naming the word and the field) and keeps
+the timestamps as recorded (`validate` then refuses a backwards one). The layouts, from
+Prophesee's format documentation:
 
-Header: `%` lines up to an optional `% end`; `% evt 2.0` / `% evt 3.0` or `% format EVT2` /
-`% format EVT3` name the encoding, `% geometry WxH` (or `width=`/`height=` in the format line)
-the sensor, `% t0` an offset faery adds back.
+* EVT2, 32-bit little-endian words, type in bits 31-28: CD_OFF 0x0 / CD_ON 0x1 (bits 27-22
+  the 6 low time bits, 21-11 x, 10-0 y), EVT_TIME_HIGH 0x8 (bits 27-0: time bits 33-6),
+  EXT_TRIGGER 0xA, OTHERS 0xE, CONTINUED 0xF.
+* EVT3, 16-bit little-endian words, type in bits 15-12: EVT_ADDR_Y 0x0 (y in 10-0),
+  EVT_ADDR_X 0x2 (p in 11, x in 10-0: one event), VECT_BASE_X 0x3 (p in 11, base x in
+  10-0), VECT_12 0x4 / VECT_8 0x5 (a mask of 12 / 8 events at base x + bit, after which the
+  base moves on by 12 / 8), EVT_TIME_LOW 0x6 (time bits 11-0), CONTINUED_4 0x7,
+  EVT_TIME_HIGH 0x8 (time bits 23-12; the low bits restart at 0), EXT_TRIGGER 0xA, OTHERS
+  0xE, CONTINUED_12 0xF.
+
+A TIME_HIGH value below the previous one is a wrap of the time counter (2^34 µs in EVT2,
+2^24 µs in EVT3). Pixel words before the first TIME_HIGH (no time base), before the first
+ADDR_Y or VECT_BASE_X (no row or base) and external triggers are not EFGCN records: they
+are skipped and counted (`notes`). Header: `%` lines up to an optional `% end`; `% evt 2.0` /
+`% evt 3.0` or `% format EVT2|EVT3` name the encoding, `% geometry WxH` (or `width=` /
+`height=` in the format line) the sensor, `% t0 <us>` (faery's) an offset added to t.
 """
 from __future__ import annotations
 
@@ -27,7 +41,6 @@ EVT2_TYPES = {0x0: "CD_OFF", 0x1: "CD_ON", 0x8: "EVT_TIME_HIGH", 0xA: "EXT_TRIGG
 EVT3_TYPES = {0x0: "EVT_ADDR_Y", 0x2: "EVT_ADDR_X", 0x3: "VECT_BASE_X", 0x4: "VECT_12",
               0x5: "VECT_8", 0x6: "EVT_TIME_LOW", 0x7: "CONTINUED_4", 0x8: "EVT_TIME_HIGH",
               0xA: "EXT_TRIGGER", 0xE: "OTHERS", 0xF: "CONTINUED_12"}
-EVT3_MAX_GAP = 1 << 24        # EVT3 time is 24 bits: a decoder sees a larger step as a wrap
 HEADER_MAX = 1 << 20
 
 
@@ -35,11 +48,12 @@ def _err(src: str, msg: str, field: str) -> EventFileError:
     return EventFileError(f"{src}: {msg}", source=src, field=field)
 
 
-def read_header(path) -> tuple[int, str | None, tuple[int, int] | None]:
-    """(offset of the first data byte, 'evt2' / 'evt3' / other text or None, sensor or None)."""
+def read_header(path) -> tuple[int, str | None, tuple[int, int] | None, int]:
+    """(offset of the first data byte, 'evt2' / 'evt3' / other text or None, sensor or None,
+    t0 in µs or 0)."""
     with open(path, "rb") as f:
         head = f.read(HEADER_MAX)
-    pos, version, sensor = 0, None, None
+    pos, version, sensor, t0 = 0, None, None, 0
     while pos < len(head) and head[pos:pos + 1] == b"%":
         nl = head.find(b"\n", pos)
         if nl < 0:
@@ -60,11 +74,14 @@ def read_header(path) -> tuple[int, str | None, tuple[int, int] | None]:
         m = re.match(r"%\s*geometry\s+(\d+)x(\d+)", line)
         if m:
             sensor = (int(m[1]), int(m[2]))
-    return pos, version, sensor
+        m = re.match(r"%\s*t0\s+(\d+)\s*$", line)
+        if m:
+            t0 = int(m[1])
+    return pos, version, sensor, t0
 
 
-def _scan(path, src: str, fmt: str, offset: int) -> tuple[int, int]:
-    """Refuse a cut-off word and unknown word types; (pixel events, external triggers)."""
+def _words(path, src: str, fmt: str, offset: int) -> tuple[np.ndarray, np.ndarray]:
+    """(words, their types), refusing a cut-off last word and unknown types."""
     size = os.path.getsize(path) - offset
     wbytes = 4 if fmt == "evt2" else 2
     if size % wbytes:
@@ -79,13 +96,74 @@ def _scan(path, src: str, fmt: str, offset: int) -> tuple[int, int]:
         names = ", ".join(f"{k:#x} {v}" for k, v in known.items())
         raise _err(src, f"word {i} (byte {offset + wbytes * i}): field type = {int(kind[i]):#x} "
                         f"is not an {fmt.upper()} event type (known: {names})", "type")
-    if fmt == "evt2":
-        return int((kind <= 0x1).sum()), int((kind == 0xA).sum())
-    bits = words & np.uint16(0x0FFF)
-    v12 = bits[kind == 0x4]
-    v8 = bits[kind == 0x5] & np.uint16(0xFF)
-    pop = lambda v: int(np.unpackbits(v.astype(">u2").view(np.uint8)).sum())
-    return int((kind == 0x2).sum()) + pop(v12) + pop(v8), int((kind == 0xA).sum())
+    return words, kind
+
+
+def _last(mask: np.ndarray) -> np.ndarray:
+    """For every position, the index of the last True at or before it (-1: none yet)."""
+    return np.maximum.accumulate(np.where(mask, np.arange(mask.size), -1))
+
+
+def _time_high(words, kind, bits: int, shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """(index of the governing TIME_HIGH word, time base in µs) for every word, counting a
+    decrease of the TIME_HIGH value as a wrap of its `bits`-bit counter."""
+    is_th = kind == 0x8
+    th = (words[is_th].astype(np.int64) & ((1 << bits) - 1))
+    wraps = np.concatenate(([0], np.cumsum(np.diff(th) < 0))) if th.size else th
+    base = np.zeros(words.size, np.int64)
+    lh = _last(is_th)
+    rank = np.cumsum(is_th) - 1                      # which TIME_HIGH word governs each word
+    ok = lh >= 0
+    base[ok] = (th[rank[ok]] + (wraps[rank[ok]] << bits)) << shift
+    return lh, base
+
+
+def _decode_evt2(words, kind):
+    lh, base = _time_high(words, kind, 28, 6)
+    cd = kind <= 0x1
+    timed = cd & (lh >= 0)
+    w = words[timed].astype(np.int64)
+    ev = make_events((w >> 11) & 0x7FF, w & 0x7FF, base[timed] + ((w >> 22) & 0x3F),
+                     kind[timed])
+    return ev, int((cd & (lh < 0)).sum())
+
+
+def _decode_evt3(words, kind):
+    n = words.size
+    pay = (words & np.uint16(0x0FFF)).astype(np.int64)
+    lh, base = _time_high(words, kind, 12, 12)
+    ll = _last(kind == 0x6)
+    t = base + np.where(ll > lh, pay[np.maximum(ll, 0)], 0)       # TIME_HIGH restarts the low bits
+    ly = _last(kind == 0x0)
+    y = pay[np.maximum(ly, 0)] & 0x7FF
+    # single events
+    is_x = kind == 0x2
+    # vectors: base x of each vector word = its VECT_BASE_X + the sizes of the vectors between
+    is_v = (kind == 0x4) | (kind == 0x5)
+    size = np.where(kind == 0x4, 12, np.where(kind == 0x5, 8, 0))
+    cs = np.cumsum(size)
+    lb = _last(kind == 0x3)
+    lbc = np.maximum(lb, 0)
+    vbase = (pay[lbc] & 0x7FF) + (cs - size) - cs[lbc]
+    vpol = (pay[lbc] >> 11) & 1
+    known_row = ly >= 0
+    ok_x = is_x & (lh >= 0) & known_row
+    ok_v = is_v & (lh >= 0) & known_row & (lb >= 0)
+    vi = np.flatnonzero(ok_v)
+    mask = pay[vi] & np.where(kind[vi] == 0x4, 0xFFF, 0xFF)
+    bits = np.unpackbits(mask.astype("<u2").view(np.uint8).reshape(-1, 2), axis=1,
+                         bitorder="little")                 # (vectors, 16), bit b = column b
+    row, bit = np.nonzero(bits)
+    xi = np.flatnonzero(ok_x)
+    word = np.concatenate((xi, vi[row]))
+    sub = np.concatenate((np.zeros(xi.size, np.int64), bit))
+    order = np.lexsort((sub, word))                         # file order, then bit order
+    x = np.concatenate((pay[xi] & 0x7FF, vbase[vi][row] + bit))[order]
+    p = np.concatenate(((pay[xi] >> 11) & 1, vpol[vi][row]))[order]
+    ev = make_events(x, y[word[order]], t[word[order]], p)
+    v_all = pay[is_v] & np.where(kind[is_v] == 0x4, 0xFFF, 0xFF)
+    n_all = int(is_x.sum()) + int(np.unpackbits(v_all.astype("<u2").view(np.uint8)).sum())
+    return ev, n_all - len(ev)
 
 
 def read_raw(path, fmt: str | None, sensor: tuple[int, int] | None):
@@ -93,7 +171,7 @@ def read_raw(path, fmt: str | None, sensor: tuple[int, int] | None):
     ('evt2' / 'evt3') is needed only when the header does not name the encoding; `sensor`
     only when it has no geometry."""
     src = os.fspath(path)
-    offset, version, head_sensor = read_header(path)
+    offset, version, head_sensor, t0 = read_header(path)
     if version is None:
         version = fmt
     if version not in ("evt2", "evt3"):
@@ -102,25 +180,19 @@ def read_raw(path, fmt: str | None, sensor: tuple[int, int] | None):
                         f"a header, choose fmt='evt2' or 'evt3')", "format")
     if fmt in ("evt2", "evt3") and fmt != version:
         raise _err(src, f"header: the file is {version.upper()}, not {fmt.upper()}", "format")
-    dims = head_sensor or sensor
-    if dims is None:
+    if head_sensor is None and sensor is None:
         raise _err(src, "header: no '% geometry' line and no sensor given (sensor=(w, h), "
                         "--sensor WxH)", "sensor")
-    n_pixel, n_trigger = _scan(path, src, version, offset)
-    ext = need("faery.extension", path, f"reading {version.upper()} (Prophesee .raw)")
-    try:
-        with ext.evt.Decoder(path, dims, version) as dec:
-            parts = [p["events"] for p in dec if "events" in p]
-    except (RuntimeError, OSError) as exc:
-        raise _err(src, f"{version.upper()} decoder: {exc}", "word") from None
-    ev = _from_faery(parts)
-    if len(ev) != n_pixel:
-        raise _err(src, f"the decoder returned {len(ev)} pixel events, the words hold "
-                        f"{n_pixel}", "count")
-    return ev, head_sensor, {"external triggers skipped": n_trigger}
+    words, kind = _words(path, src, version, offset)
+    ev, untimed = (_decode_evt2 if version == "evt2" else _decode_evt3)(words, kind)
+    if t0:
+        ev["t"] += np.uint64(t0)
+    return ev, head_sensor, {"external triggers skipped": int((kind == 0xA).sum()),
+                             "pixel events before a time base or address skipped": untimed}
 
 
-def _from_faery(parts) -> np.ndarray:
+def from_faery(parts) -> np.ndarray:
+    """EVENT records from faery packets (dtype faery.EVENTS_DTYPE: t, x, y, on)."""
     if not parts:
         return make_events([], [], [], [])
     a = np.concatenate(parts)
@@ -128,25 +200,18 @@ def _from_faery(parts) -> np.ndarray:
 
 
 def to_faery(ev: np.ndarray) -> np.ndarray:
-    import faery
+    import faery                      # callers have checked it is there (optional.need)
     out = np.zeros(len(ev), faery.EVENTS_DTYPE)
     out["t"], out["x"], out["y"], out["on"] = ev["t"], ev["x"], ev["y"], ev["p"] == 1
     return out
 
 
 def write_raw(path, events, sensor_w: int, sensor_h: int, fmt: str) -> None:
-    """An EVT2 / EVT3 `.raw` file (header with geometry and t0). EVENT records only; EVT3
-    refuses steps of 2^24 µs or more between events (they would read back wrong)."""
-    src = os.fspath(path)
+    """An EVT2 / EVT3 `.raw` file (header with geometry and `% t0`), written by faery. EVENT
+    records only. faery puts a TIME_HIGH word in every wrap of the time counter, so steps of
+    any length read back exactly."""
     ev = as_events(events)
     assert not np.any(ev["kind"] != KIND_EVENT)
-    if fmt == "evt3" and len(ev) > 1:
-        step = np.diff(ev["t"])
-        if int(step.max()) >= EVT3_MAX_GAP:
-            i = int(np.argmax(step >= EVT3_MAX_GAP)) + 1
-            raise EventFileError(f"{src}: record {i}: field t: a step of {int(step[i - 1])} us "
-                                 f"is too long for EVT3 (its time is 24 bits: steps < 2^24 us); "
-                                 f"use evt2 or .evt", source=src, record=i, field="t")
     faery = need("faery", path, f"writing {fmt.upper()} (Prophesee .raw)")
     arr = to_faery(ev)
     atomic_write(path, lambda tmp: faery.events_stream_from_array(arr, (sensor_w, sensor_h))

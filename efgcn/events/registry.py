@@ -30,35 +30,37 @@ class Format:
     readable: bool
     writable: bool
     library: str | None          # the optional library ('formats' extra) it needs, if any
+    library_use: str             # what the library does for it: "read, write", "write" or ""
     sensor: str                  # where the sensor size comes from when reading
     controls: bool               # holds ADVANCE / RESET records
 
 
 FORMATS: dict[str, Format] = {f.name: f for f in (
-    Format("evt", "EFGCN binary, version 1 (all record kinds)", (".evt",), True, True, None,
-           "header", True),
-    Format("txt", "EFGCN text: x y t p, t in integer us, advance/reset lines", (".txt",), True,
-           True, None, "given (--sensor)", True),
-    Format("txt-seconds", "text t x y p, t in float seconds (RPG / ESIM / tonic)", (".txt",),
-           True, True, None, "given (--sensor)", False),
-    Format("dat", "Prophesee DAT (N-Cars), Event2D / CD", (".dat",), True, True, None,
+    Format("evt", "EFGCN binary, version 1 (all record kinds)", (".evt",), True, True,
+           None, "", "header", True),
+    Format("txt", "EFGCN text: x y t p, t in integer us, advance/reset lines", (".txt",),
+           True, True, None, "", "given (--sensor)", True),
+    Format("txt-seconds", "text t x y p, t in float seconds (RPG / ESIM / tonic)",
+           (".txt", ".seconds.txt"), True, True, None, "", "given (--sensor)", False),
+    Format("dat", "Prophesee DAT (N-Cars), Event2D / CD", (".dat",), True, True, None, "",
            "header % Width/% Height, else given", False),
     Format("ncaltech-bin", "N-Caltech101 / N-MNIST 40-bit .bin", (".bin",), True, True, None,
-           "given (240x180 N-Caltech101, 34x34 N-MNIST)", False),
+           "", "given (240x180 N-Caltech101, 34x34 N-MNIST)", False),
     Format("aedat", "jAER AEDAT 1.0 / 2.0, DVS128 (CIFAR10-DVS, MNIST-DVS; authors' axes)",
-           (".aedat",), True, True, None, "128x128 (DVS128)", False),
+           (".aedat",), True, True, None, "", "128x128 (DVS128)", False),
     Format("aedat4", "AEDAT 4.0 (iniVation DV), first event stream", (".aedat4", ".aedat"),
-           True, True, "faery", "event stream resolution", False),
-    Format("evt2", "Prophesee EVT 2.0 .raw", (".raw",), True, True, "faery",
-           "header % geometry, else given", False),
-    Format("evt3", "Prophesee EVT 3.0 .raw", (".raw",), True, True, "faery",
-           "header % geometry, else given", False),
+           True, True, "faery", "read, write", "event stream resolution", False),
+    Format("evt2", "Prophesee EVT 2.0 .raw", (".raw", ".evt2.raw"), True, True, "faery",
+           "write", "header % geometry, else given", False),
+    Format("evt3", "Prophesee EVT 3.0 .raw", (".raw", ".evt3.raw"), True, True, "faery",
+           "write", "header % geometry, else given", False),
     Format("npy", "numpy structured array with x, y, t, p (kind optional)", (".npy",), True,
-           True, None, "given (--sensor)", True),
+           True, None, "", "given (--sensor)", True),
     Format("npz", "numpy archive: x, y, t, p (kind) members or one structured array",
-           (".npz",), True, True, None, "member sensor_size, else given", True),
+           (".npz",), True, True, None, "", "member sensor_size, else given", True),
     Format("hdf5", "HDF5: group or compound dataset 'events' with x, y, t, p",
-           (".h5", ".hdf5"), True, True, "h5py", "attributes width/height, else given", True),
+           (".h5", ".hdf5"), True, True, "h5py", "read, write",
+           "attributes width/height, else given", True),
 )}
 
 _BY_EXT = {".evt": "evt", ".txt": "txt", ".dat": "dat", ".bin": "ncaltech-bin",
