@@ -23,7 +23,14 @@ Writer = Callable   # writer(file object), or writer(temporary path) with to_pat
 
 
 def _umask() -> int:
-    mask = os.umask(0o022)    # the only portable way to read it is to set it (and put it back)
+    try:                      # Linux says it without changing it (no window for other threads)
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)    # elsewhere the only way to read it is to set it and put it back
     os.umask(mask)
     return mask
 

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from efgcn import events as E
+from efgcn.events import txt as TXT
 from efgcn.cli import main as cli_main
 
 SETTINGS = settings(max_examples=60, deadline=None,
@@ -209,12 +210,12 @@ def test_txt_reader_accepts_the_grammar_fast_equals_slow(tmp_path, m):
 
 
 def test_txt_long_tokens():
-    cols, err = E._parse_slow(b"0000000000000000000000000007 1 5 1\n", 0)
+    cols, err = TXT._parse_slow(b"0000000000000000000000000007 1 5 1\n", 0)
     assert err is None and cols["x"].tolist() == [7]
-    assert E._parse_fast(b"0000000000000000000000000007 1 5 1\n", 0) is None   # slow path decides
-    ok = E._parse_fast(b"1 1 18446744073709551615 1\nadvance 18446744073709551615\n", 0)
+    assert TXT._parse_fast(b"0000000000000000000000000007 1 5 1\n", 0) is None   # slow path decides
+    ok = TXT._parse_fast(b"1 1 18446744073709551615 1\nadvance 18446744073709551615\n", 0)
     assert ok["t"].tolist() == [E.T_MAX, E.T_MAX]
-    assert E._parse_fast(b"1 1 18446744073709551616 1\n", 0) is None
+    assert TXT._parse_fast(b"1 1 18446744073709551616 1\n", 0) is None
 
 
 def test_empty_files(tmp_path):

@@ -331,6 +331,19 @@ def test_evt_time_wraps_and_backwards_timestamps(tmp_path):
                        "pixel events before a time base or address skipped": 1}
 
 
+def test_evt3_vector_words_from_faery(tmp_path):
+    pytest.importorskip("faery")
+    from efgcn.events import prophesee_raw
+    n = 64                               # rows of neighbours at one time: faery writes vectors
+    ev = E.make_events(np.arange(n) % 32, np.repeat([3, 4], 32),
+                       np.repeat([100, 100, 200, 200], 16), (np.arange(n) // 8) % 2)
+    f = tmp_path / "v.evt3.raw"
+    E.write_events(f, ev, 64, 8)
+    words = np.fromfile(f, "<u2", offset=prophesee_raw.read_header(f)[0])
+    assert np.any((words >> 12) == 0x5)                               # VECT_8 words present
+    assert np.array_equal(E.read_events(f)[0], ev)
+
+
 def test_detect_format_by_content(tmp_path):
     f = tmp_path / "noext"
     E.write_evt(f, random_events(3), 128, 96)

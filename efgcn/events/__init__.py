@@ -21,7 +21,7 @@ from efgcn.events.records import (EVENT_DTYPE, EVT_HEADER, EVT_HEADER_SIZE, EVT_
                                   summary)
 from efgcn.events.validate import validate
 from efgcn.events.evt import read_evt, write_evt
-from efgcn.events.txt import _parse_fast, _parse_slow, read_txt, write_txt
+from efgcn.events.txt import read_txt, write_txt
 from efgcn.events.registry import (FORMATS, EventFile, Format, detect_format, read_events,
                                    read_file, write_events, write_format)
 from efgcn.events.bench import bench_io

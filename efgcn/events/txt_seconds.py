@@ -55,7 +55,8 @@ def read_txt_seconds(path) -> np.ndarray:
             f"{src}: expected 4 fields (t x y p), got {cols.shape[1]}", source=src,
             field="fields")
     t, x, y, p = cols.T
-    bad = ~np.isfinite(cols).all(1) | (cols < 0).any(1) | (cols[:, 1:] != np.floor(cols[:, 1:])).any(1)
+    whole = cols[:, 1:] == np.floor(cols[:, 1:])             # x, y, p are integers
+    bad = ~np.isfinite(cols).all(1) | (cols < 0).any(1) | ~whole.all(1)
     if bad.any():
         raise _first_bad_line(path, src) or EventFileError(
             f"{src}: record {int(np.argmax(bad))}: bad value", source=src)
