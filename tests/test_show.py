@@ -43,7 +43,8 @@ def test_render_window_png_size_and_counts(stream, tmp_path):
     info = S.render_window(stream, CFG, out, window=1, figsize=(8, 5), dpi=50, max_edges=300)
     assert Image.open(out).size == (400, 250)
     t = stream["t"].astype(np.int64)
-    t0 = int(t.min()) + CFG.time_window_us                       # window 1
+    step = CFG.time_window_us // 4                  # windows start on the output-period grid
+    t0 = int(t.min()) // step * step + CFG.time_window_us         # window 1
     assert info["t0_us"] == t0 and info["window"] == 1
     assert info["events"] == int(((t >= t0) & (t < t0 + CFG.time_window_us)).sum())
     assert info["event_edges"] > 300 and info["event_edges_drawn"] == 300
@@ -102,6 +103,36 @@ def test_animation_predictions_match_golden(stream, tmp_path):
     want = {p.period: p.label for p in run.predictions}
     assert info["predictions"] == {k: want[k] for k in info["periods"] if k in want}
     assert len(info["predictions"]) >= 4
+
+
+def _samples():
+    """Two tiny-32 samples (0 <= t < TW each), as efgcn data sample writes them."""
+    out = []
+    for seed in (2, 3):
+        ev = synthetic_events(CFG, 400, seed=seed, rate_hz=1.5e5)
+        out.append(ev[ev["t"] < CFG.time_window_us])
+    return out
+
+
+def test_sample_mode_stream_windows_are_its_samples(tmp_path):
+    from efgcn.model.graphs import sample_stream
+    s1, s2 = _samples()
+    stream = sample_stream(CFG, [s1, s2])                 # events, ADVANCE(TW), RESET, ...
+    for k, s in enumerate((s1, s2)):
+        info = S.render_window(stream, CFG, tmp_path / "s.png", window=k, figsize=(6, 4),
+                               dpi=30)
+        assert info["events"] == len(s) and info["n_windows"] == 2
+    qp = quant.random_params(CFG, 1, classes=3)
+    rec = S.recording(stream, CFG)
+    step = CFG.time_window_us // 4
+    ends = S.frame_ends(rec, CFG, frames=20)               # the animation's frames
+    assert ends == [step * (k + 1) for k in range(8)]      # 4 output periods per sample
+    got = S.predictions(rec, CFG, S.Model(qp, ["a", "b", "c"]), 0, ends[-1])
+    run = pipeline.run(CFG, qp, events=stream)             # the core resets between samples
+    # period 4 of a sample: the RESET flush's period after its window, where the next
+    # sample's frames are
+    want = {4 * p.seg + p.period: p.label for p in run.predictions if p.period < 4}
+    assert {k: p.label for k, p in got.items()} == want and len(want) == 8
 
 
 def test_animation_bad_output(stream, tmp_path):

@@ -4,32 +4,33 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# Recorded-dataset files whose sensor, beta and window come from their dataset (paper Table 4).
-_DATASET_BY_EXT = {".dat": "ncars", ".bin": "ncaltech101", ".aedat": "cifar10dvs"}
+# Default configuration (beta, TIME_WINDOW) per file: the recorded dataset its format or its
+# sensor belongs to (paper Table 4), else the synthetic set's (beta 128, 100 ms).
+_DATASET_BY_FORMAT = {"dat": "ncars", "ncaltech-bin": "ncaltech101", "aedat": "cifar10dvs"}
+_DATASET_BY_SENSOR = ("synth", "ncars", "ncaltech101")
 
 
 def _load(path: str, sensor):
-    """(events, (w, h), dataset name or None). efgcn.events reads .evt/.txt; the recorded
-    datasets' formats are read by their dataset readers until efgcn.events reads them too."""
+    """(events, (w, h), dataset whose defaults fit the file)."""
     from efgcn import events as E
-    ext = Path(path).suffix.lower()
-    if ext in _DATASET_BY_EXT:
-        from efgcn.model import data as D
-        spec = D.DATASETS[_DATASET_BY_EXT[ext]]
-        return spec.read(path), E.parse_sensor(sensor) or (spec.sensor_w, spec.sensor_h), spec.name
-    ev, wh = E.read_events(path, sensor)
-    return ev, wh, None
+    from efgcn.model import data as D
+    f = E.read_file(path, sensor)
+    name = _DATASET_BY_FORMAT.get(f.fmt) or next(
+        (n for n in _DATASET_BY_SENSOR
+         if (D.DATASETS[n].sensor_w, D.DATASETS[n].sensor_h) == tuple(f.sensor)), "synth")
+    return f.events, tuple(f.sensor), name
 
 
 def _config(args, w: int, h: int, dataset: str | None):
     """--model: the bundle's configuration on this sensor (hw_config warns where the graph
-    differs from training); --config: that preset; else the dataset's (synth for .evt/.txt)."""
+    differs from training); --config: that preset; else the dataset's."""
     from efgcn.config import get_config
     model = None
     if args.model:
         from efgcn.bundle import hw_config, load_bundle
+        from efgcn.models import resolve
         from efgcn.plots.show import Model
-        b = load_bundle(args.model)
+        b = load_bundle(resolve(args.model))
         cfg, warn = hw_config(b, b.cfg.replace(sensor_w=w, sensor_h=h))
         for line in warn:
             print(f"warning: {line}")
@@ -38,7 +39,7 @@ def _config(args, w: int, h: int, dataset: str | None):
         cfg = get_config(args.config).replace(sensor_w=w, sensor_h=h)
     else:
         from efgcn.model import data as D
-        cfg = D.dataset_config(D.DATASETS[dataset or "synth"]).replace(sensor_w=w, sensor_h=h)
+        cfg = D.dataset_config(D.DATASETS[dataset]).replace(sensor_w=w, sensor_h=h)
     if args.window_us:
         cfg = cfg.replace(time_window_us=args.window_us)
     return cfg, model
@@ -61,7 +62,9 @@ def _show(args) -> int:
             print(f"wrote {args.animate}: {info['frames']} frames (output periods "
                   f"{info['periods'][0]}..{info['periods'][-1]}, TW/4 = "
                   f"{cfg.time_window_us // 4} us each)"
-                  + (f"; predictions {info['predictions']}" if model else "")
+                  + ("; predicted per period: " + ", ".join(
+                      f"{k} {model.class_names[v]}" for k, v in info["predictions"].items())
+                     if model else "")
                   + (f"; last frame {args.still}" if args.still else ""))
             return 0
         out = args.out or str(Path(args.file).with_suffix(".png"))
@@ -78,8 +81,7 @@ def _show(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("show", help="render a window of an event file and its graphs (PNG), "
                                     "or animate the stream (GIF/MP4)")
-    p.add_argument("file", help=".evt, .txt (needs --sensor), .dat (N-Cars), .bin (N-Caltech), "
-                                ".aedat (DVS128)")
+    p.add_argument("file", help="an event file of any format efgcn reads (docs/event-format.md)")
     p.add_argument("--config", help="configuration (beta, window); default: the dataset's")
     p.add_argument("--sensor", help="WxH")
     p.add_argument("--window-us", dest="window_us", type=int, help="TIME_WINDOW override (us)")
@@ -96,6 +98,7 @@ def register(sub) -> None:
     p.add_argument("--frames", type=int, default=20, help="animation frames (default 20)")
     p.add_argument("--fps", type=float, default=3.0, help="animation frames per second")
     p.add_argument("--model", metavar="BUNDLE", help="with --animate: the golden model runs "
-                   "this bundle and each frame shows its prediction")
+                   "this bundle (a folder or a shipped name, e.g. synth-b) and each frame "
+                   "shows its prediction")
     p.add_argument("--still", metavar="PNG", help="with --animate: also write the last frame")
     p.set_defaults(func=_show)

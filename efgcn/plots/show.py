@@ -8,8 +8,10 @@
   GIF (Pillow) or MP4 (ffmpeg): the events, the event graph and, given a bundle, the head's
   prediction of every period from the golden model running it (`efgcn.golden.pipeline.run`).
 
-Large graphs are drawn thin and transparent, subsampled evenly to a stated number of edges
-("N of M edges drawn"), so the structure stays visible at realistic event counts.
+Time is "stream time" (`recording`): file time, with a file's segments (runs between RESETs,
+e.g. the samples of a sample-mode file) laid end to end on the TW/4 grid. Large graphs are
+drawn thin and transparent, subsampled evenly to a stated number of edges ("N of M edges
+drawn"), so the structure stays visible at realistic event counts.
 Torch-free; needs matplotlib (`efgcn.plots.pyplot`).
 """
 from __future__ import annotations
@@ -35,45 +37,80 @@ class ShowError(ValueError):
 @dataclasses.dataclass
 class Window:
     events: np.ndarray          # EVENT records inside the sensor, t rebased: 0 <= t < TW
-    t0_us: int                  # start of the window in file time
-    index: int | None           # K when chosen as window K (t0 = first event + K·TW)
-    n_windows: int              # whole recording: windows of TW from its first event
+    t0_us: int                  # start of the window in stream time
+    index: int | None           # K when chosen as window K
+    n_windows: int              # windows of TW from the first event's output period
 
 
-def recording(ev: np.ndarray, cfg: Config) -> tuple[np.ndarray, int]:
-    """The EVENT records inside the sensor, stably sorted by time, and the number outside."""
+@dataclasses.dataclass
+class Recording:
+    """The EVENT records inside the sensor on one time axis, "stream time": the segments
+    (runs between RESETs, each its own timeline on the core) laid end to end, each shifted by
+    a multiple of TW/4 so the core's output periods stay on the TW/4 grid. Without RESETs
+    stream time is file time."""
+    events: np.ndarray                  # t = stream time (us), sorted
+    offsets: list[int]                  # per segment: stream time = segment time + offset
+    spans: list[tuple[int, int]]        # per segment: stream-time [start, end)
+    outside: int                        # events outside the sensor (not drawn)
+
+
+def recording(ev: np.ndarray, cfg: Config) -> Recording:
     ev = E.as_events(ev)
-    ev = ev[ev["kind"] == E.KIND_EVENT]
-    inside = (ev["x"] < cfg.sensor_w) & (ev["y"] < cfg.sensor_h)
-    ev = ev[inside]
-    return ev[np.argsort(ev["t"], kind="stable")], int((~inside).sum())
+    step = cfg.time_window_us // 4
+    kind = ev["kind"]
+    seg = np.cumsum(kind == E.KIND_RESET)          # non-decreasing: segments are runs
+    is_ev = kind == E.KIND_EVENT
+    inside = is_ev & (ev["x"] < cfg.sensor_w) & (ev["y"] < cfg.sensor_h)
+    timed = is_ev | (kind == E.KIND_ADVANCE)
+    parts, offsets, spans, end_prev = [], [], [], 0
+    for sg in np.unique(seg[timed]):
+        lo, hi = np.searchsorted(seg, [sg, sg + 1])
+        t = ev["t"][lo:hi].astype(np.int64)
+        tm, ins = timed[lo:hi], inside[lo:hi]
+        first = int(t[tm].min()) // step * step
+        evs = is_ev[lo:hi]
+        end = max(([int(t[evs].max()) + 1] if evs.any() else []) + [int(t[tm].max())])
+        off = 0 if not offsets else -(-end_prev // step) * step - first
+        part = ev[lo:hi][ins]
+        order = np.argsort(t[ins], kind="stable")
+        part = part[order]
+        part["t"] = (t[ins][order] + off).astype(np.uint64)
+        parts.append(part)
+        offsets.append(off)
+        spans.append((first + off, end + off))
+        end_prev = end + off
+    events = np.concatenate(parts) if parts else np.zeros(0, E.EVENT_DTYPE)
+    return Recording(events, offsets, spans, int((is_ev & ~inside).sum()))
 
 
-def select_window(rec: np.ndarray, cfg: Config, window: int | None = None,
+def select_window(rec: Recording, cfg: Config, window: int | None = None,
                   t0_us: int | None = None) -> Window:
-    """Window K (from the first event, in steps of TW) or the window starting at `t0_us` of a
-    time-sorted recording (`recording`)."""
+    """Window K of TW (K = 0, 1, ... from the start of the first event's output period, so a
+    window is four whole output periods as the head sees them; a sample-mode file's window K
+    is its sample K) or the window starting at `t0_us` (stream time)."""
     if window is not None and t0_us is not None:
         raise ShowError("give a window number or a start time (--window or --t0), not both")
-    if not len(rec):
+    ev = rec.events
+    if not len(ev):
         raise ShowError("no events inside the sensor")
-    tw = cfg.time_window_us
-    t = rec["t"].astype(np.int64)
+    tw, step = cfg.time_window_us, cfg.time_window_us // 4
+    t = ev["t"].astype(np.int64)
     first, last = int(t[0]), int(t[-1])
-    n = (last - first) // tw + 1
+    base = first // step * step
+    n = (last - base) // tw + 1
     if t0_us is None:
         k = 0 if window is None else int(window)
         if not 0 <= k < n:
-            raise ShowError(f"window {k} does not exist: the recording holds windows 0..{n - 1} "
-                            f"of {tw} us from its first event at {first} us")
-        t0 = first + k * tw
+            raise ShowError(f"window {k} does not exist: the stream holds windows 0..{n - 1} "
+                            f"of {tw} us from {base} us")
+        t0 = base + k * tw
     else:
         k, t0 = None, int(t0_us)
         if not first - tw < t0 <= last:
-            raise ShowError(f"t0 {t0} us: no events in [t0, t0 + {tw} us) (the recording runs "
+            raise ShowError(f"t0 {t0} us: no events in [t0, t0 + {tw} us) (the stream runs "
                             f"from {first} to {last} us)")
     lo, hi = np.searchsorted(t, [t0, t0 + tw])
-    out = rec[lo:hi].copy()
+    out = ev[lo:hi].copy()
     out["t"] = (t[lo:hi] - t0).astype(np.uint64)
     return Window(out, t0, k, n)
 
@@ -178,12 +215,13 @@ def draw_space_time(ax, xn: np.ndarray, t_ms: np.ndarray, pol: np.ndarray, src: 
                  fontsize=10)
 
 
-def draw_timeline(ax, rec: np.ndarray, spans: list[tuple[int, int, str]], bins: int = 200,
+def draw_timeline(ax, rec: Recording, spans: list[tuple[int, int, str]], bins: int = 200,
                   labels: list[tuple[float, str]] = (), span: tuple[int, int] | None = None) -> None:
-    """Event rate (ON and OFF, events/ms) against file time over `span` (default: the whole
-    recording), the drawn window(s) shaded; `labels` (time ms, text) are written in a band
-    above the curve."""
-    t = rec["t"].astype(np.int64)
+    """Event rate (ON and OFF, events/ms) against stream time over `span` (default: the whole
+    stream), the drawn window(s) shaded, segment starts (RESET) dotted; `labels` (time ms,
+    text) are written in a band above the curve."""
+    ev = rec.events
+    t = ev["t"].astype(np.int64)
     lo, hi = span or (int(t[0]), int(t[-1]) + 1)
     for a, b, _ in spans:
         lo, hi = min(lo, a), max(hi, b)
@@ -191,16 +229,21 @@ def draw_timeline(ax, rec: np.ndarray, spans: list[tuple[int, int, str]], bins: 
     width_ms = (edges[1] - edges[0]) / 1000
     top = 1.0
     for p, colour, name in ((1, ON_COLOUR, "ON"), (0, OFF_COLOUR, "OFF")):
-        h, _ = np.histogram(t[rec["p"] == p], edges)
+        h, _ = np.histogram(t[ev["p"] == p], edges)
         ax.plot(edges[:-1] / 1000 + width_ms / 2, h / width_ms, color=colour, lw=1, label=name)
         top = max(top, float(h.max()) / width_ms)
     for a, b, name in spans:
         ax.axvspan(a / 1000, b / 1000, color="0.5", alpha=0.2, lw=0, label=name)
+    starts = [a for a, _ in rec.spans[1:] if lo < a < hi]
+    for i, a in enumerate(starts):
+        ax.axvline(a / 1000, color="black", ls=":", lw=1,
+                   label="segment start (after RESET)" if i == 0 else None)
     ax.set_ylim(0, top * (1.35 if labels else 1.08))
     for x, text in labels:
         ax.text(x, top * 1.2, text, ha="center", va="center", fontsize=7)
     ax.set_xlim(lo / 1000, hi / 1000)
-    ax.set_xlabel("t [ms] (file time)")
+    ax.set_xlabel("t [ms] (file time)" if len(rec.spans) < 2 else
+                  f"t [ms] (stream time: the file's {len(rec.spans)} segments end to end)")
     ax.set_ylabel("events / ms")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
 
@@ -223,7 +266,7 @@ def render_window(ev: np.ndarray, cfg: Config, out, *, window: int | None = None
     configuration `cfg` as the PNG `out` (figsize·dpi pixels). Returns the counts drawn."""
     plt = pyplot("efgcn show")
     from matplotlib.colors import Normalize
-    rec, outside = recording(ev, cfg)
+    rec = recording(ev, cfg)
     win = select_window(rec, cfg, window, t0_us)
     gs = _graphs(cfg, win.events)
     tw_ms = cfg.time_window_us / 1000
@@ -240,10 +283,10 @@ def render_window(ev: np.ndarray, cfg: Config, out, *, window: int | None = None
     draw_events(ax[0, 0], win.events, cfg, f"events in the window ({len(win.events):,})")
     draw_timeline(ax[0, 1], rec, [(win.t0_us, win.t0_us + cfg.time_window_us,
                                    f"drawn: {where}")])
-    ax[0, 1].set_title(f"the recording: {len(rec):,} events, {win.n_windows} window(s) of "
+    ax[0, 1].set_title(f"the stream: {len(rec.events):,} events, {win.n_windows} window(s) of "
                        f"{tw_ms:g} ms", fontsize=10)
     draw_space_time(ax[0, 2], pos0[:, 0], t_ms, gs.pol, src0, dst0, cfg, max_edges)
-    info = {"events": len(win.events), "outside_sensor": outside, "t0_us": win.t0_us,
+    info = {"events": len(win.events), "outside_sensor": rec.outside, "t0_us": win.t0_us,
             "window": win.index, "n_windows": win.n_windows}
     e = draw_graph_xy(ax[1, 0], pos0[:, :2], src0, dst0, t_ms, norm, cfg.beta, max_edges,
                       "event graph", f"graph cells, β = {cfg.beta}")
@@ -281,16 +324,16 @@ class Model:
     class_names: list[str]
 
 
-def frame_ends(rec: np.ndarray, cfg: Config, frames: int, t0_us: int | None = None) -> list[int]:
+def frame_ends(rec: Recording, cfg: Config, frames: int, t0_us: int | None = None) -> list[int]:
     """End times (file µs) of the animation's sliding windows: one per output period (TW/4,
     aligned to multiples of TW/4 as the core's periods are), from the period holding the first
     event (or t0_us) while periods still hold events, at most `frames`."""
     if frames < 1:
         raise ShowError(f"frames must be >= 1, got {frames}")
-    if not len(rec):
+    if not len(rec.events):
         raise ShowError("no events inside the sensor")
     step = cfg.time_window_us // 4
-    t = rec["t"].astype(np.int64)
+    t = rec.events["t"].astype(np.int64)
     start = int(t[0]) if t0_us is None else int(t0_us)
     if start > int(t[-1]):
         raise ShowError(f"t0 {start} us is after the last event ({int(t[-1])} us)")
@@ -299,14 +342,27 @@ def frame_ends(rec: np.ndarray, cfg: Config, frames: int, t0_us: int | None = No
     return list(range(first, min(last, first + (frames - 1) * step) + 1, step))
 
 
-def predictions(rec: np.ndarray, cfg: Config, model: Model, start: int, end: int) -> dict:
-    """{output period k: golden Prediction} of the stream of events start <= t < end, then
-    ADVANCE(end), which closes the last period. Period k ends at (k + 1)·TW/4."""
+def predictions(rec: Recording, cfg: Config, model: Model, start: int, end: int) -> dict:
+    """{stream output period K: golden Prediction} for the events start <= t < end (stream
+    time). Each segment runs on its own (the core resets between them) with an ADVANCE that
+    closes its last period (not the period after its end that a RESET flushes: the next
+    segment is drawn there); its period k is stream period k + offset / (TW/4). Stream period
+    K ends at (K + 1)·TW/4."""
     from efgcn.golden import pipeline
-    t = rec["t"].astype(np.int64)
-    part = rec[(t >= start) & (t < end)]
-    run = pipeline.run(cfg, model.params, events=E.concat(part, E.advance(end)))
-    return {p.period: p for p in run.predictions}
+    step = cfg.time_window_us // 4
+    t = rec.events["t"].astype(np.int64)
+    out = {}
+    for off, (a, b) in zip(rec.offsets, rec.spans):
+        lo, hi = max(a, start), min(b, end)
+        if lo >= hi:
+            continue
+        i, j = np.searchsorted(t, [lo, hi])
+        part = rec.events[i:j].copy()
+        part["t"] = (t[i:j] - off).astype(np.uint64)            # back to segment time
+        close = min(end, -(-b // step) * step) - off
+        run = pipeline.run(cfg, model.params, events=E.concat(part, E.advance(close)))
+        out.update({p.period + off // step: p for p in run.predictions})
+    return out
 
 
 def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | None = None,
@@ -330,10 +386,10 @@ def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | 
         writer = animation.FFMpegWriter(fps=fps)
     else:
         raise ShowError(f"{out}: unknown animation type {ext!r} (expected .gif or .mp4)")
-    rec, _ = recording(ev, cfg)
+    rec = recording(ev, cfg)
     ends = frame_ends(rec, cfg, frames, t0_us)
     tw, step = cfg.time_window_us, cfg.time_window_us // 4
-    t_all = rec["t"].astype(np.int64)
+    t_all = rec.events["t"].astype(np.int64)
     start = max(int(t_all[0]), ends[0] - tw) if t0_us is None else max(int(t0_us), ends[0] - tw)
     preds = predictions(rec, cfg, model, start, ends[-1]) if model is not None else {}
     norm = Normalize(-tw / 1000, 0)
@@ -351,7 +407,7 @@ def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | 
         for j, end in enumerate(ends):
             a = max(start, end - tw)
             lo, hi = np.searchsorted(t_all, [a, end])
-            win = rec[lo:hi].copy()
+            win = rec.events[lo:hi].copy()
             win["t"] = (t_all[lo:hi] - (end - tw)).astype(np.uint64)   # 0 <= t < TW
             for axis in (ax_ev, ax_g, ax_t) + ((ax_p,) if ax_p else ()):
                 axis.cla()
