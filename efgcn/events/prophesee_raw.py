@@ -101,21 +101,21 @@ def _words(path, src: str, fmt: str, offset: int) -> tuple[np.ndarray, np.ndarra
 
 def _last(mask: np.ndarray) -> np.ndarray:
     """For every position, the index of the last True at or before it (-1: none yet)."""
-    return np.maximum.accumulate(np.where(mask, np.arange(mask.size), -1))
+    idx = np.arange(mask.size, dtype=np.int32 if mask.size < 1 << 31 else np.int64)
+    return np.maximum.accumulate(np.where(mask, idx, -1))
 
 
 def _time_high(words, kind, bits: int, shift: int) -> tuple[np.ndarray, np.ndarray]:
-    """(index of the governing TIME_HIGH word, time base in µs) for every word, counting a
-    decrease of the TIME_HIGH value as a wrap of its `bits`-bit counter."""
+    """(index of the governing TIME_HIGH word for every word, -1 before the first; the time
+    base in µs at every TIME_HIGH word's index), counting a decrease of the TIME_HIGH value
+    as a wrap of its `bits`-bit counter."""
     is_th = kind == 0x8
-    th = (words[is_th].astype(np.int64) & ((1 << bits) - 1))
-    wraps = np.concatenate(([0], np.cumsum(np.diff(th) < 0))) if th.size else th
+    th = words[is_th].astype(np.int64) & ((1 << bits) - 1)
+    if th.size:
+        th += np.concatenate(([0], np.cumsum(np.diff(th) < 0))) << bits
     base = np.zeros(words.size, np.int64)
-    lh = _last(is_th)
-    rank = np.cumsum(is_th) - 1                      # which TIME_HIGH word governs each word
-    ok = lh >= 0
-    base[ok] = (th[rank[ok]] + (wraps[rank[ok]] << bits)) << shift
-    return lh, base
+    base[is_th] = th << shift
+    return _last(is_th), base
 
 
 def _decode_evt2(words, kind):
@@ -123,47 +123,50 @@ def _decode_evt2(words, kind):
     cd = kind <= 0x1
     timed = cd & (lh >= 0)
     w = words[timed].astype(np.int64)
-    ev = make_events((w >> 11) & 0x7FF, w & 0x7FF, base[timed] + ((w >> 22) & 0x3F),
+    ev = make_events((w >> 11) & 0x7FF, w & 0x7FF, base[lh[timed]] + ((w >> 22) & 0x3F),
                      kind[timed])
     return ev, int((cd & (lh < 0)).sum())
 
 
 def _decode_evt3(words, kind):
-    n = words.size
-    pay = (words & np.uint16(0x0FFF)).astype(np.int64)
+    pay = words & np.uint16(0x0FFF)
     lh, base = _time_high(words, kind, 12, 12)
-    ll = _last(kind == 0x6)
-    t = base + np.where(ll > lh, pay[np.maximum(ll, 0)], 0)       # TIME_HIGH restarts the low bits
-    ly = _last(kind == 0x0)
-    y = pay[np.maximum(ly, 0)] & 0x7FF
-    # single events
+    ll, ly, lb = _last(kind == 0x6), _last(kind == 0x0), _last(kind == 0x3)
     is_x = kind == 0x2
-    # vectors: base x of each vector word = its VECT_BASE_X + the sizes of the vectors between
-    is_v = (kind == 0x4) | (kind == 0x5)
-    size = np.where(kind == 0x4, 12, np.where(kind == 0x5, 8, 0))
-    cs = np.cumsum(size)
-    lb = _last(kind == 0x3)
-    lbc = np.maximum(lb, 0)
-    vbase = (pay[lbc] & 0x7FF) + (cs - size) - cs[lbc]
-    vpol = (pay[lbc] >> 11) & 1
-    known_row = ly >= 0
-    ok_x = is_x & (lh >= 0) & known_row
-    ok_v = is_v & (lh >= 0) & known_row & (lb >= 0)
-    vi = np.flatnonzero(ok_v)
-    mask = pay[vi] & np.where(kind[vi] == 0x4, 0xFFF, 0xFF)
-    bits = np.unpackbits(mask.astype("<u2").view(np.uint8).reshape(-1, 2), axis=1,
-                         bitorder="little")                 # (vectors, 16), bit b = column b
-    row, bit = np.nonzero(bits)
-    xi = np.flatnonzero(ok_x)
-    word = np.concatenate((xi, vi[row]))
-    sub = np.concatenate((np.zeros(xi.size, np.int64), bit))
-    order = np.lexsort((sub, word))                         # file order, then bit order
-    x = np.concatenate((pay[xi] & 0x7FF, vbase[vi][row] + bit))[order]
-    p = np.concatenate(((pay[xi] >> 11) & 1, vpol[vi][row]))[order]
-    ev = make_events(x, y[word[order]], t[word[order]], p)
-    v_all = pay[is_v] & np.where(kind[is_v] == 0x4, 0xFFF, 0xFF)
-    n_all = int(is_x.sum()) + int(np.unpackbits(v_all.astype("<u2").view(np.uint8)).sum())
-    return ev, n_all - len(ev)
+    pix = np.flatnonzero(is_x | (kind == 0x4) | (kind == 0x5))    # words that hold events
+    k = kind[pix]
+    # vector words: base x = their VECT_BASE_X's + the sizes of the vectors in between
+    size = np.where(k == 0x4, 12, np.where(k == 0x5, 8, 0)).astype(np.int64)
+    upto = np.concatenate(([0], np.cumsum(size)))                   # sizes before pix[j]
+    lb_p = lb[pix]
+    vbase = ((pay[np.maximum(lb_p, 0)] & 0x7FF).astype(np.int64) + upto[:-1]
+             - upto[np.searchsorted(pix, lb_p)])
+    vpol = (pay[np.maximum(lb_p, 0)] >> 11) & 1
+    ok = (lh[pix] >= 0) & (ly[pix] >= 0) & ((k == 0x2) | (lb_p >= 0))
+    mask = (pay[pix] & np.where(k == 0x4, 0xFFF, np.where(k == 0x5, 0xFF, 0))).astype("<u2")
+    bits = np.unpackbits(mask.view(np.uint8).reshape(-1, 2), axis=1, bitorder="little")
+    nbits = bits.sum(1, dtype=np.int64)
+    per = np.where(k == 0x2, 1, nbits)                                # events per word
+    n_all = int(per.sum())
+    per[~ok] = 0
+    bits[~ok] = 0
+    nbits[~ok] = 0
+    # events in file order, then bit order, each put at its position (no sort)
+    start = np.cumsum(per) - per
+    jx = np.flatnonzero(ok & (k == 0x2))
+    row, bit = np.nonzero(bits)                                       # by word, then bit
+    rank = np.arange(row.size) - (np.cumsum(nbits) - nbits)[row]
+    total = int(per.sum())
+    src, x, p = (np.empty(total, np.int64) for _ in range(3))
+    at = start[jx]
+    src[at], x[at], p[at] = jx, pay[pix[jx]] & 0x7FF, (pay[pix[jx]] >> 11) & 1
+    at = start[row] + rank
+    src[at], x[at], p[at] = row, vbase[row] + bit, vpol[row]
+    w = pix[src]
+    lh_w, ll_w = lh[w], ll[w]
+    t = base[lh_w] + np.where(ll_w > lh_w, pay[np.maximum(ll_w, 0)], 0)   # TIME_HIGH: low = 0
+    ev = make_events(x, pay[ly[w]] & 0x7FF, t, p)
+    return ev, n_all - total
 
 
 def read_raw(path, fmt: str | None, sensor: tuple[int, int] | None):

@@ -6,6 +6,7 @@ or RESET records and no sensor size."""
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 
@@ -45,7 +46,9 @@ def read_txt_seconds(path) -> np.ndarray:
     registry does that, it knows the sensor)."""
     src = os.fspath(path)
     try:
-        cols = np.loadtxt(path, dtype=np.float64, comments="#", ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)          # "input contained no data"
+            cols = np.loadtxt(path, dtype=np.float64, comments="#", ndmin=2)
     except ValueError as exc:
         raise _first_bad_line(path, src) or EventFileError(f"{src}: {exc}", source=src) from None
     if cols.size == 0:
