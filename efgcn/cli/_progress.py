@@ -37,5 +37,21 @@ def bar(enabled: bool = True, *, total: int | None = None, desc: str = "", unit:
                 dynamic_ncols=True, mininterval=0.5)
 
 
+def iter_bar(enabled: bool = True):
+    """A factory `bar(iterable, desc="", total=None, leave=False)` wrapping an iterable in a
+    delayed tqdm bar (the form efgcn.model's loops take as `progress=`), or None."""
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+
+    def wrap(it, desc: str = "", total: int | None = None, leave: bool = False):
+        return tqdm(it, desc=desc, total=total, leave=leave, delay=DELAY_S, file=sys.stderr,
+                    dynamic_ncols=True, mininterval=0.5)
+    return wrap
+
+
 def add_flag(p) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

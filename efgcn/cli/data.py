@@ -3,11 +3,14 @@ from __future__ import annotations
 
 
 def _model_data_synth(args) -> int:
+    from efgcn.cli._progress import iter_bar
     from efgcn.model import synth as S
-    from efgcn.model.options import progress_bar
+    if args.train < 1 or args.test < 0:
+        raise ValueError(f"data synth: --train must be >= 1 and --test >= 0, got {args.train} "
+                         f"and {args.test}")
     spec = S.SynthSpec()
     root = S.write_dataset(args.output, spec, args.train, args.test, args.seed,
-                           progress=progress_bar(not args.no_progress))
+                           progress=iter_bar(not args.no_progress))
     print(f"wrote {args.train} train + {args.test} test samples ({len(spec.classes)} classes: "
           f"{', '.join(spec.classes)}) to {root}")
     return 0
