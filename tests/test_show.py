@@ -43,8 +43,7 @@ def test_render_window_png_size_and_counts(stream, tmp_path):
     info = S.render_window(stream, CFG, out, window=1, figsize=(8, 5), dpi=50, max_edges=300)
     assert Image.open(out).size == (400, 250)
     t = stream["t"].astype(np.int64)
-    step = CFG.time_window_us // 4                  # windows start on the output-period grid
-    t0 = int(t.min()) // step * step + CFG.time_window_us         # window 1
+    t0 = int(t.min()) + CFG.time_window_us                       # window 1
     assert info["t0_us"] == t0 and info["window"] == 1
     assert info["events"] == int(((t >= t0) & (t < t0 + CFG.time_window_us)).sum())
     assert info["event_edges"] > 300 and info["event_edges_drawn"] == 300
@@ -55,7 +54,7 @@ def test_render_window_t0_and_bad_windows(stream, tmp_path):
     info = S.render_window(stream, CFG, tmp_path / "t.png", t0_us=5000, figsize=(6, 4), dpi=40)
     assert info["t0_us"] == 5000 and info["window"] is None
     assert info["events"] == int(((t >= 5000) & (t < 8200)).sum())
-    n = (int(t.max()) - int(t.min())) // CFG.time_window_us + 1
+    n = (int(t.max()) - int(t.min())) // CFG.time_window_us + 1   # from the first event
     with pytest.raises(S.ShowError, match=f"windows 0..{n - 1}"):
         S.render_window(stream, CFG, tmp_path / "x.png", window=n)
     with pytest.raises(S.ShowError, match="not both"):

@@ -20,8 +20,9 @@ Standard library only: the benchmark scripts import it next to their simulations
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
+
+from efgcn.fileio import atomic_write
 
 FORMAT, VERSION = "efgcn-bench-results", 1
 RESULTS_DIR = Path("docs/results")
@@ -125,14 +126,11 @@ def latency_rows(raw: list[dict], measured: str) -> list[dict]:
 
 def update(path, benchmark: str, rows: list[dict]) -> Path:
     """Merge `rows` into the results file `path` (a row replaces the one with its key:
-    config/sim or config/schedule/case; the others stay), written atomically."""
+    config/sim or config/schedule/case; the others stay), written atomically. Returns the
+    path written."""
     path = Path(path)
     old = load(path, benchmark)["results"] if path.exists() else []
     key = _KEYS[benchmark]
     new = {tuple(r[k] for k in key) for r in rows}
     merged = [r for r in old if tuple(r.get(k) for k in key) not in new] + rows
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(document(benchmark, merged), indent=1) + "\n")
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, json.dumps(document(benchmark, merged), indent=1) + "\n")

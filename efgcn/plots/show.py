@@ -39,7 +39,7 @@ class Window:
     events: np.ndarray          # EVENT records inside the sensor, t rebased: 0 <= t < TW
     t0_us: int                  # start of the window in stream time
     index: int | None           # K when chosen as window K
-    n_windows: int              # windows of TW from the first event's output period
+    n_windows: int              # windows of the stream (window_starts)
 
 
 @dataclasses.dataclass
@@ -83,33 +83,47 @@ def recording(ev: np.ndarray, cfg: Config) -> Recording:
     return Recording(events, offsets, spans, int((is_ev & ~inside).sum()))
 
 
+def window_starts(rec: Recording, cfg: Config) -> list[tuple[int, int]]:
+    """(start, segment end) of every window, in order: per segment from its first event in
+    steps of TW while events remain (as a model's training window starts at its first
+    event; a sample-mode file's window K is its sample K)."""
+    t = rec.events["t"].astype(np.int64)
+    tw = cfg.time_window_us
+    out = []
+    for a, b in rec.spans:
+        i, j = np.searchsorted(t, [a, b])
+        if i < j:
+            out += [(int(t[i]) + k * tw, b) for k in range((int(t[j - 1]) - int(t[i])) // tw + 1)]
+    return out
+
+
 def select_window(rec: Recording, cfg: Config, window: int | None = None,
                   t0_us: int | None = None) -> Window:
-    """Window K of TW (K = 0, 1, ... from the start of the first event's output period, so a
-    window is four whole output periods as the head sees them; a sample-mode file's window K
-    is its sample K) or the window starting at `t0_us` (stream time)."""
+    """Window K (`window_starts`; default 0) or the window starting at `t0_us` (stream time),
+    cut at its segment's end."""
     if window is not None and t0_us is not None:
         raise ShowError("give a window number or a start time (--window or --t0), not both")
     ev = rec.events
     if not len(ev):
         raise ShowError("no events inside the sensor")
-    tw, step = cfg.time_window_us, cfg.time_window_us // 4
+    tw = cfg.time_window_us
     t = ev["t"].astype(np.int64)
-    first, last = int(t[0]), int(t[-1])
-    base = first // step * step
-    n = (last - base) // tw + 1
+    starts = window_starts(rec, cfg)
+    n = len(starts)
     if t0_us is None:
         k = 0 if window is None else int(window)
         if not 0 <= k < n:
             raise ShowError(f"window {k} does not exist: the stream holds windows 0..{n - 1} "
-                            f"of {tw} us from {base} us")
-        t0 = base + k * tw
+                            f"of {tw} us")
+        t0, seg_end = starts[k]
     else:
         k, t0 = None, int(t0_us)
+        first, last = int(t[0]), int(t[-1])
         if not first - tw < t0 <= last:
             raise ShowError(f"t0 {t0} us: no events in [t0, t0 + {tw} us) (the stream runs "
                             f"from {first} to {last} us)")
-    lo, hi = np.searchsorted(t, [t0, t0 + tw])
+        seg_end = next((b for a, b in rec.spans if t0 < b), t0 + tw)
+    lo, hi = np.searchsorted(t, [t0, min(t0 + tw, seg_end)])
     out = ev[lo:hi].copy()
     out["t"] = (t[lo:hi] - t0).astype(np.uint64)
     return Window(out, t0, k, n)
