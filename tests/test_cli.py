@@ -225,7 +225,7 @@ def test_json_outputs_parse_with_the_documented_keys(capsys, evt, bundle_dir):
     d = json.loads(out)
     assert rc == 0 and tuple(d) == cli_events.INFO_KEYS
     assert d["records"] == 3000 and d["sensor_w"] == d["sensor_h"] == 32
-    rc, out, err = run_main(capsys, "run", evt, "--model", bundle_dir, "--json")
+    rc, out, err = run_main(capsys, "run", evt, "--model", bundle_dir, "--json", "--no-progress")
     r = json.loads(out)
     assert rc == 0 and err == ""                # a bundle: no warning
     assert r["config"] == TINY and r["no_prediction_reason"] is None
@@ -252,7 +252,7 @@ def test_zero_predictions_say_why(capsys, tmp_path):
 
 # ---- real processes: a pipe closed early, Ctrl-C --------------------------------------------
 def test_broken_pipe_to_head_is_quiet(evt):
-    p1 = subprocess.Popen([*EFGCN, "run", str(evt), "--config", TINY, "--json"],
+    p1 = subprocess.Popen([*EFGCN, "run", str(evt), "--config", TINY, "--json", "--no-progress"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p2 = subprocess.Popen(["head", "-1"], stdin=p1.stdout, stdout=subprocess.PIPE)
     p1.stdout.close()                           # head holds the only read end

@@ -2,11 +2,18 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
+
+
+def _bundle_path(arg: str):
+    """A bundle folder, or the folder of a shipped model (efgcn.models) of that name."""
+    from efgcn.models import SHIPPED, path
+    return path(arg) if arg in SHIPPED and not Path(arg).exists() else Path(arg)
 
 
 def _model_bundle_info(args) -> int:
     from efgcn.bundle import load_bundle
-    b = load_bundle(args.bundle)
+    b = load_bundle(_bundle_path(args.bundle))
     m = b.manifest
     print(f"bundle {args.bundle}: format {m['format']} v{m['version']}, configuration "
           f"{b.cfg.name}, {b.classes} classes, polarity {m['polarity']['coding']} "
@@ -30,7 +37,7 @@ def _model_bundle_hw(args) -> int:
         from efgcn.events import parse_sensor
         w, h = parse_sensor(args.sensor)
         cfg = cfg.replace(sensor_w=w, sensor_h=h)
-    files, warn = bundle_to_hw(args.bundle, args.outdir, cfg)
+    files, warn = bundle_to_hw(_bundle_path(args.bundle), args.outdir, cfg)
     for w in warn:
         print(f"efgcn: warning: {w}", file=sys.stderr)
     print("wrote " + ", ".join(str(f) for f in files) + f" and conv2..5 weight files in {args.outdir}")
@@ -41,10 +48,10 @@ def register(sub) -> None:
     g = sub.add_parser("bundle", help="quantised model bundles").add_subparsers(
         dest="sub", required=True)
     p = g.add_parser("info", help="print a bundle's manifest")
-    p.add_argument("bundle")
+    p.add_argument("bundle", help="bundle folder or shipped model name (synth-b)")
     p.set_defaults(func=_model_bundle_info)
     p = g.add_parser("hw", help="hardware files (SV packages, .mem) of a bundle")
-    p.add_argument("bundle")
+    p.add_argument("bundle", help="bundle folder or shipped model name (synth-b)")
     p.add_argument("outdir")
     p.add_argument("--config", help="configuration to generate for (default: the bundle's; dims "
                                     "and bits must match, m / II may differ)")
