@@ -71,6 +71,8 @@ def test_cli_show_window(evt_file, tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc != 0 and err.count("\n") == 1 and "window 99 does not exist" in err
     assert str(evt_file) in err
+    rc = main(["show", str(evt_file), "--config", "tiny-32", "--model", "synth-b"])
+    assert rc != 0 and "use it with --animate" in capsys.readouterr().err
 
 
 def test_animation_gif_frames(stream, tmp_path):
@@ -139,6 +141,13 @@ def test_animation_bad_output(stream, tmp_path):
         S.animate(stream, CFG, tmp_path / "a.avi", frames=2)
     with pytest.raises(S.ShowError, match="frames must be >= 1"):
         S.animate(stream, CFG, tmp_path / "a.gif", frames=0)
+    from matplotlib.animation import FFMpegWriter
+    if not FFMpegWriter.isAvailable():
+        with pytest.raises(S.ShowError, match="a.mp4: writing .mp4 needs ffmpeg"):
+            S.animate(stream, CFG, tmp_path / "a.mp4", frames=2)
+    else:
+        S.animate(stream, CFG, tmp_path / "a.mp4", frames=2, dpi=20)
+        assert (tmp_path / "a.mp4").stat().st_size > 0
 
 
 def test_show_without_matplotlib_one_line_hint(evt_file, tmp_path, monkeypatch, capsys):

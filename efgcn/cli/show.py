@@ -86,9 +86,11 @@ def register(sub) -> None:
     p.add_argument("--sensor", help="WxH")
     p.add_argument("--window-us", dest="window_us", type=int, help="TIME_WINDOW override (us)")
     p.add_argument("--window", type=int, metavar="K",
-                   help="draw window K (windows of TIME_WINDOW from the first event; default 0)")
+                   help="draw window K (windows of TIME_WINDOW from the first event of each "
+                        "segment between RESETs; default 0)")
     p.add_argument("--t0", type=int, metavar="US", help="draw the window starting at US "
-                   "(file time); with --animate: start the animation there")
+                   "(file time; a file's segments between RESETs are laid end to end); with "
+                   "--animate: start the animation there")
     p.add_argument("--max-edges", dest="max_edges", type=int, metavar="N",
                    help="edges drawn per graph, evenly subsampled (default 20000; animation "
                         "4000)")

@@ -440,9 +440,9 @@ def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | 
                                   dst[both], win["t"][vsel].astype(np.float64) / 1000 - tw / 1000,
                                   norm, cfg.beta, max_edges, "event graph",
                                   f"graph cells, β = {cfg.beta}")
-                drawn = f"{len(vsel):,} of {len(win):,} vertices, " if len(vsel) < len(win) else \
-                    f"{len(win):,} vertices, "
-                ax_g.set_title(f"event graph: {drawn}{_edges_text(e['drawn'], n_edges)}",
+                drawn = f"{len(vsel):,} of {len(win):,} vertices drawn" if len(vsel) < len(win) \
+                    else f"{len(win):,} vertices"
+                ax_g.set_title(f"event graph: {drawn},\n{_edges_text(e['drawn'], n_edges)}",
                                fontsize=10)
             else:
                 ax_g.set_title("event graph: no events")
