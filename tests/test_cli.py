@@ -77,8 +77,17 @@ def test_version_is_the_package_metadata(capsys):
     assert efgcn.__version__ == metadata.version("efgcn")
 
 
+def test_version_without_metadata_reads_pyproject():
+    import tomllib
+
+    from efgcn._version import _from_source_tree
+    want = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
+    assert _from_source_tree() == want == metadata.version("efgcn")
+
+
 def test_warnings_on_stderr_results_on_stdout(capsys, evt):
-    rc, out, err = run_main(capsys, "run", evt, "--config", TINY, "--classes", "3")
+    rc, out, err = run_main(capsys, "run", evt, "--config", TINY, "--classes", "3",
+                            "--no-progress")
     assert rc == 0
     assert "efgcn: warning: no --model" in err and "warning" not in out
     assert out.startswith(f"backend golden, config {TINY}: ")
