@@ -15,7 +15,7 @@ transcribed from).
   rate in M events/s), latency_ms, optional latency_cycles.
 
 The paper's PL latencies (Table 5) are data too: `paper_latency.json` (`paper_latency_ms`).
-Standard library only: the benchmark scripts import it next to their simulations.
+No numpy, matplotlib or torch: the benchmark scripts import it next to their simulations.
 """
 from __future__ import annotations
 
