@@ -188,6 +188,11 @@ def test_committed_results_hold_the_readme_figures():
     assert max(loads.values()) == 94.4                           # README: worst load 94.4 %
     assert loads[("l-128-100ms", "conv3")] == 94.4
     assert all(loads[("s-256-50ms", f"conv{k}")] == 94.4 for k in range(2, 6))
+    # a bench_top row that holds RTL-measured busy cycles is shown next to the formula
+    doc = {"results": [{"config": "l-128-100ms", "busy_last_channel": {"conv3": 589_833}}]}
+    rows = {(r["config"], r["layer"]): r for r in busy_rows(measured=doc)}
+    assert rows[("l-128-100ms", "conv3")]["measured"] == rows[("l-128-100ms", "conv3")]["busy"]
+    assert rows[("l-128-100ms", "conv2")]["measured"] is None
 
 
 def test_results_update_merges_and_load_names_the_field(tmp_path):

@@ -170,7 +170,8 @@ def plot_busy(top: dict | None, out, configs=PRESETS, dpi: int = 130) -> Path:
     ax.set_xlabel("preset")
     ax.set_ylabel("busy cycles per channel / ΔT cycles [%]")
     ax.set_title("Synchronous convolutions conv2–conv5: busy cycles per channel vs the channel "
-                 "budget ΔT (200 MHz)\nbusy = 9·dim/m·SIZE² + 9 cycles computed from efgcn.config "
+                 "budget ΔT (200 MHz)\nbusy = 9·dim/m·SIZE² + 9 cycles computed from "
+                 "efgcn.config "
                  "(the exact count test_u_sync_conv asserts and bench_top measured);\n"
                  "ΔT = the channel period in cycles (conv2/3, conv4/5), m = multipliers per "
                  "layer by the budget rule", fontsize=10)

@@ -230,7 +230,8 @@ def draw_space_time(ax, xn: np.ndarray, t_ms: np.ndarray, pol: np.ndarray, src: 
 
 
 def draw_timeline(ax, rec: Recording, spans: list[tuple[int, int, str]], bins: int = 200,
-                  labels: list[tuple[float, str]] = (), span: tuple[int, int] | None = None) -> None:
+                  labels: list[tuple[float, str]] = (),
+                  span: tuple[int, int] | None = None) -> None:
     """Event rate (ON and OFF, events/ms) against stream time over `span` (default: the whole
     stream), the drawn window(s) shaded, segment starts (RESET) dotted; `labels` (time ms,
     text) are written in a band above the curve."""
