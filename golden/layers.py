@@ -70,18 +70,37 @@ def slot_record_array(slots: EdgeSlots) -> np.ndarray:
 SUB = 1 << 15            # events per vectorised step: bounds the [n, 29, dim] temporaries
 
 
+def _slot_pairs(rec: np.ndarray) -> np.ndarray:
+    """[15, n] index of (slot pair j, record of slot 2j, record of slot 2j+1) into a pair
+    table of 15 x 256 rows (slot 29 pairs with an always-unconnected slot)."""
+    r = np.zeros((len(rec), 2 * _PAIRS), np.int32)
+    r[:, :N_SLOTS] = rec
+    return (r[:, 0::2] << 4 | r[:, 1::2]).T + (np.arange(_PAIRS, dtype=np.int32) * 256)[:, None]
+
+
+_PAIRS = (N_SLOTS + 1) // 2
+_R = np.arange(256)
+
+
 def conv1_records(lp: LayerParams, pol_code: tuple[int, int], events: np.ndarray,
-                  rec: np.ndarray) -> np.ndarray:
-    """conv1 from slot records: every message code is looked up by (slot, record) in a table
-    (unconnected records give 0, below every code), then max over the 29 slots."""
+                  rec: np.ndarray, dtype=np.int64) -> np.ndarray:
+    """conv1 from slot records: every message code is looked up in a table (unconnected
+    records give 0, below every code), two slots per look-up, then max over the pairs.
+    dtype: of the result (codes fit uint8; the streaming pipeline keeps them so)."""
     nb, me = conv1_tables(lp, pol_code)
     r = np.arange(16)
-    table = np.where((r & 1)[None, :, None] != 0, nb[:, (r >> 1) & 3, r >> 3], 0)  # [29, 16, dim]
-    table = table.reshape(N_SLOTS * 16, -1).astype(np.uint8)
-    base = (np.arange(N_SLOTS) * 16).astype(np.int32)
-    out = np.maximum(me[events["p"].astype(np.int64)], lp.zp_out)
+    single = np.where((r & 1)[None, :, None] != 0, nb[:, (r >> 1) & 3, r >> 3], 0)  # [29, 16, d]
+    single = np.concatenate([single, np.zeros((2 * _PAIRS - N_SLOTS,) + single.shape[1:],
+                                              single.dtype)])
+    pair = np.maximum(single[0::2][:, _R >> 4], single[1::2][:, _R & 15])     # [15, 256, d]
+    dim = pair.shape[-1]
+    table = np.ascontiguousarray(pair.reshape(_PAIRS * 256, dim).astype(np.uint8))
+    # a row of codes as one item: take() of whole rows is far faster than fancy indexing
+    rows = table.view(np.uint64) if dim % 8 == 0 else table.view(f"V{dim}")
+    out = np.maximum(me[events["p"].astype(np.int64)], lp.zp_out).astype(dtype)
     for a in range(0, len(rec), SUB):
-        m = table[rec[a:a + SUB].astype(np.int32) + base].max(axis=1)
+        idx = _slot_pairs(rec[a:a + SUB])
+        m = rows.take(idx, axis=0).view(np.uint8).reshape(_PAIRS, -1, dim).max(axis=0)
         out[a:a + SUB] = np.maximum(out[a:a + SUB], m)
     return out
 
@@ -93,8 +112,8 @@ def event_adjacency(cfg: Config, events: np.ndarray, slots: EdgeSlots) -> np.nda
 
 
 def _adjacency_table() -> np.ndarray:
-    """[64 (x%4, y%4, tick%4), 29 slots, 16 records] -> the bit a connected slot sets, as a
-    mask (0 for an unconnected record): pdx = (x%4 + dx)//4, pdt = 1 iff tick%4 < dt."""
+    """[64 (x%4, y%4, tick%4), 15 slot pairs, 256 record pairs] -> the adjacency bits the two
+    slots set (0 for unconnected records): pdx = (x%4 + dx)//4, pdt = 1 iff tick%4 < dt."""
     ctx = np.arange(64)
     xm, ym, tm = ctx[:, None, None] >> 4, (ctx[:, None, None] >> 2) & 3, ctx[:, None, None] & 3
     r = np.arange(16)[None, None, :]
@@ -103,21 +122,22 @@ def _adjacency_table() -> np.ndarray:
     pdy = (ym + DY[None, :, None]) // 4
     pdt = (tm < dt).astype(np.int64)
     bit = 9 * pdt + 3 * (pdy + 1) + (pdx + 1)
-    return np.where((r & 1) != 0, np.left_shift(1, bit), 0).astype(np.int32)
+    single = np.where((r & 1) != 0, np.left_shift(1, bit), 0)              # [64, 29, 16]
+    single = np.concatenate([single, np.zeros((64, 2 * _PAIRS - N_SLOTS, 16), single.dtype)], 1)
+    return (single[:, 0::2][:, :, _R >> 4] | single[:, 1::2][:, :, _R & 15]).astype(np.int32)
 
 
 _ADJ_TABLE = _adjacency_table().reshape(-1)
 
 
 def event_adjacency_records(events: np.ndarray, rec: np.ndarray) -> np.ndarray:
-    """event_adjacency from slot records (one table look-up per slot)."""
-    x, y, tick = (events[k].astype(np.int64) for k in ("x", "y", "tick"))
-    ctx = ((x & 3) << 4 | (y & 3) << 2 | (tick & 3)) * (N_SLOTS * 16)
-    base = np.arange(N_SLOTS, dtype=np.int64) * 16
+    """event_adjacency from slot records (one table look-up per pair of slots)."""
+    x, y, tick = (events[k].astype(np.int32) for k in ("x", "y", "tick"))
+    ctx = ((x & 3) << 4 | (y & 3) << 2 | (tick & 3)) * (_PAIRS * 256)
     adj = np.full(len(events), SELF, np.int64)
     for a in range(0, len(rec), SUB):
-        idx = ctx[a:a + SUB, None] + base + rec[a:a + SUB]
-        adj[a:a + SUB] |= np.bitwise_or.reduce(_ADJ_TABLE[idx], axis=1)
+        idx = _slot_pairs(rec[a:a + SUB]) + ctx[a:a + SUB]
+        adj[a:a + SUB] |= np.bitwise_or.reduce(_ADJ_TABLE.take(idx), axis=0)
     return adj
 
 
@@ -198,7 +218,7 @@ def pool1_channels(cfg: Config, events: np.ndarray, feats: np.ndarray,
     k = key[order]
     cut = np.flatnonzero(np.concatenate([[True], k[1:] != k[:-1]]))
     adj = np.bitwise_or.reduceat(eadj[order], cut)
-    feat = np.maximum.reduceat(feats[order].astype(np.int64), cut, axis=0)
+    feat = np.maximum.reduceat(feats[order], cut, axis=0)
     cell_lid, cell_addr = k[cut] // (g1 * g1), k[cut] % (g1 * g1)
     heads = np.flatnonzero(first)
     bounds = np.searchsorted(cell_lid, np.arange(len(heads) + 1))
@@ -218,22 +238,45 @@ def merge_channels(a: Channel, b: Channel) -> Channel:
 
 
 # ---- synchronous conv (one temporal channel) ------------------------------------------------
-def project(lp: LayerParams, zp_in: int, ch: Channel | None, g: int) -> np.ndarray:
-    """Feature part of every message from channel ch: [(G+2)^2, dim] int64, (q - zp_in) @ Wf
-    per cell, zero padded by 1 (and all zero for no channel). Exact: |sum| < 2^53."""
-    out = np.zeros((g + 2, g + 2, lp.dim), np.int64)
-    if ch is not None:
-        d_in = ch.feat.shape[2]
-        wf = lp.weight[:, :d_in].T.astype(np.float64)
-        ex = ch.exists
-        if ch.feat[~ex].any():                   # unusual: data in cells that do not exist
-            out[1:-1, 1:-1] = ((ch.feat - zp_in).astype(np.float64) @ wf).astype(np.int64)
-        else:                                    # absent cells hold 0: one row for them all
-            out[1:-1, 1:-1] = (np.full(d_in, -zp_in, np.float64) @ wf).astype(np.int64)
-            ys, xs = np.nonzero(ex)
-            out[ys + 1, xs + 1] = ((ch.feat[ys, xs] - zp_in).astype(np.float64) @ wf
-                                   ).astype(np.int64)
-    return out.reshape(-1, lp.dim)
+def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b as int64 without BLAS: these products are small, and a threaded BLAS on a busy
+    machine spins for many times the work (einsum's own loop runs on the calling thread)."""
+    return np.einsum("ij,jk->ik", a, b).astype(np.int64)
+
+
+@dataclasses.dataclass
+class Projection:
+    """Feature part of every message a channel sends, (q - zp_in) @ Wf, for every cell of the
+    grid padded by 1: cell i (row-major in the padded [G+2, G+2] grid) sends rows[lut[i]].
+    Compact: one row per existing vertex, plus row 0 (zeros: padding, or no channel) and, for
+    a real channel, row 1 (an absent cell holds 0, so it sends (0 - zp_in) @ Wf)."""
+    lut: np.ndarray             # [(G+2)^2] int64
+    rows: np.ndarray            # [k, dim] int64
+
+
+def project(lp: LayerParams, zp_in: int, ch: Channel | None, g: int) -> Projection:
+    """The projection of channel ch (None: no channel, every message part 0). Exact: integer
+    partial sums, float32 only while they stay below 2^24 (|q - zp|, |w| <= 255)."""
+    gp = g + 2
+    lut = np.zeros(gp * gp, np.int64)
+    if ch is None:
+        return Projection(lut, np.zeros((1, lp.dim), np.int64))
+    d_in = ch.feat.shape[2]
+    ft = np.float32 if d_in * 255 * 255 < 1 << 24 else np.float64
+    wf = lp.weight[:, :d_in].T.astype(ft)
+    ex = ch.exists
+    if ch.feat[~ex].any():                   # unusual: data in cells that do not exist
+        ys, xs = np.mgrid[0:g, 0:g].reshape(2, -1)
+    else:                                    # absent cells hold 0: one row for them all
+        ys, xs = np.nonzero(ex)
+    inner = (np.arange(g)[:, None] + 1) * gp + np.arange(g)[None, :] + 1
+    lut[inner.reshape(-1)] = 1
+    lut[(ys + 1) * gp + xs + 1] = np.arange(2, 2 + ys.size)
+    rows = np.empty((2 + ys.size, lp.dim), np.int64)
+    rows[0] = 0
+    rows[1] = _matmul(np.full((1, d_in), -zp_in, ft), wf)[0]
+    rows[2:] = _matmul((ch.feat[ys, xs] - zp_in).astype(ft), wf)
+    return Projection(lut, rows)
 
 
 _BIT_DX = np.array([adj_offset(b)[0] for b in range(ADJ_BITS)], np.int64)
@@ -256,10 +299,12 @@ def sync_conv(lp: LayerParams, zp_in: int, cur: Channel, prev: Channel | None) -
     return sync_conv_projected(lp, cur, project(lp, zp_in, cur, g), project(lp, zp_in, prev, g))
 
 
-def sync_conv_projected(lp: LayerParams, cur: Channel, proj_cur: np.ndarray,
-                        proj_prev: np.ndarray, consts: np.ndarray | None = None) -> Channel:
+def sync_conv_projected(lp: LayerParams, cur: Channel, proj_cur: Projection,
+                        proj_prev: Projection, consts: np.ndarray | None = None) -> Channel:
     """sync_conv with the projections of cur and prev given (the streaming pipeline keeps the
-    projection of a channel for the next one). Work per message, none for absent vertices."""
+    projection of a channel for the next one). Work per message, none for absent vertices.
+    Requantisation is monotone (M >= 0), so the max over messages is taken on the
+    accumulators and each vertex is requantised once."""
     g = cur.adj.shape[0]
     exists = cur.exists
     out = np.zeros((g, g, lp.dim), np.int64)
@@ -269,14 +314,17 @@ def sync_conv_projected(lp: LayerParams, cur: Channel, proj_cur: np.ndarray,
         a = cur.adj[ys, xs]
         vi, bi = np.nonzero((a[:, None] >> np.arange(ADJ_BITS)) & 1)
         gp = g + 2
-        idx = ((ys[vi] + 1 + _BIT_DY[bi]) * gp + xs[vi] + 1 + _BIT_DX[bi])
-        src = np.empty((idx.size, lp.dim), np.int64)
-        now = _BIT_DT[bi] == 0
-        src[now] = proj_cur.take(idx[now], axis=0)
-        src[~now] = proj_prev.take(idx[~now], axis=0)
-        q = requantise(src + consts[bi], lp.mult, lp.shift, lp.zp_out, lp.bits)
+        cell = (ys[vi] + 1 + _BIT_DY[bi]) * gp + xs[vi] + 1 + _BIT_DX[bi]
+        prev = _BIT_DT[bi] != 0
+        # one table of both projections' rows: prev rows after cur rows
+        rows = np.concatenate([proj_cur.rows, proj_prev.rows])
+        r = np.where(prev, proj_prev.lut[cell] + len(proj_cur.rows), proj_cur.lut[cell])
+        acc = rows.take(r, axis=0)
+        acc += consts.take(bi, axis=0)
         starts = np.flatnonzero(np.concatenate([[True], vi[1:] != vi[:-1]]))
-        out[ys, xs] = np.maximum(np.maximum.reduceat(q, starts, axis=0), lp.zp_out)
+        best = np.maximum.reduceat(acc, starts, axis=0)
+        out[ys, xs] = np.maximum(requantise(best, lp.mult, lp.shift, lp.zp_out, lp.bits),
+                                 lp.zp_out)
     return Channel(cur.seg, cur.index, np.where(exists, cur.adj, 0), out)
 
 

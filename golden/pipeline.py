@@ -29,7 +29,7 @@ from efgcn.golden.layers import Channel
 from efgcn.golden.quant import QuantParams
 from efgcn.golden.runs import RunList
 
-CHUNK = 1 << 20          # input records (or beats) per step: bounds the memory
+CHUNK = 1 << 18          # input records (or beats) per step: bounds the memory
 
 
 @dataclasses.dataclass
@@ -167,7 +167,7 @@ class _Prev:
     seg: int
     index: int
     ch: Channel | None            # None: an empty channel
-    proj: np.ndarray | None       # its projection, once computed
+    proj: layers.Projection | None    # its projection, once computed
 
 
 class _SyncHalf:
@@ -183,8 +183,8 @@ class _SyncHalf:
         g1 = cfg.beta // 4
         self.size = {2: g1, 3: g1, 4: g1 // 2, 5: g1 // 2}
         self.prev: dict[int, _Prev | None] = {i: None for i in range(2, 6)}
-        self._zeros: dict[int, np.ndarray] = {}
-        self._empty: dict[int, np.ndarray] = {}
+        self._zeros: dict[int, layers.Projection] = {}
+        self._empty: dict[int, layers.Projection] = {}
         self.g2: list = []
         self.g2_key = None
         self.g5: list = []
@@ -197,7 +197,7 @@ class _SyncHalf:
         self.period_us = cfg.tick_us * cfg.ticks_per_output
 
     # -- one layer
-    def _proj(self, layer: int, st: _Prev) -> np.ndarray:
+    def _proj(self, layer: int, st: _Prev) -> layers.Projection:
         if st.proj is None:
             if st.ch is None:                  # an empty channel: every cell projects 0 - zp_in
                 if layer not in self._empty:
@@ -220,8 +220,7 @@ class _SyncHalf:
             pp = self._proj(layer, st)
         else:
             if layer not in self._zeros:
-                self._zeros[layer] = np.zeros(((self.size[layer] + 2) ** 2, self.lp[layer].dim),
-                                              np.int64)
+                self._zeros[layer] = layers.project(self.lp[layer], 0, None, self.size[layer])
             pp = self._zeros[layer]
         return layers.sync_conv_projected(self.lp[layer], cur, self._proj(layer, new), pp,
                                           self.consts[layer])
@@ -354,7 +353,7 @@ class _Core:
             rec = layers.slot_record_array(graph.edge_slots_reference(cfg, toks))
         else:
             rec = self.nm.records(ev)
-        f1 = layers.conv1_records(lp[0], self.params.pol_code, ev, rec)
+        f1 = layers.conv1_records(lp[0], self.params.pol_code, ev, rec, np.uint8)
         eadj = layers.event_adjacency_records(ev, rec)
         for ch in layers.pool1_channels(cfg, ev, f1, eadj):
             key = (ch.seg, ch.index)
@@ -406,7 +405,7 @@ class _Core:
         r.norm = instage.Normalised(instage.expand_tokens(ev, ops),
                                    np.concatenate(p["ri"]) if p["ri"] else np.zeros(0, np.int64),
                                    np.concatenate(p["rw"]) if p["rw"] else np.zeros(0, np.int64))
-        r.events, r.slots, r.conv1 = ev, graph.slots_from_records(rec), f1
+        r.events, r.slots, r.conv1 = ev, graph.slots_from_records(rec), f1.astype(np.int64)
         r.pool1_writes = layers.pool1_writes(cfg, ev, f1, r.slots)
         r.counters.grids = len(r.grids)
         return r
