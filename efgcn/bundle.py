@@ -165,7 +165,8 @@ def write_bundle(path, cfg: Config, params: QuantParams, *, polarity_coding: str
            "head": {"form": h.form, "in_dim": int(h.weight.shape[1]), "bits": int(head_bits),
                     "zp_in": int(params.layers[4].zp_out), "scale_in": hs.get("scale_in"),
                     "scale_w": hs.get("scale_w"), "logit_scale": hs.get("logit_scale")},
-           "arrays": {k: {"dtype": str(v.dtype), "shape": list(v.shape)} for k, v in arrays.items()},
+           "arrays": {k: {"dtype": str(v.dtype), "shape": list(v.shape)}
+                      for k, v in arrays.items()},
            "arrays_sha256": hashlib.sha256(blob).hexdigest(),
            "meta": meta or {}}
     path = Path(path)

@@ -40,7 +40,8 @@ def _model_bundle_hw(args) -> int:
     files, warn = bundle_to_hw(_bundle_path(args.bundle), args.outdir, cfg)
     for w in warn:
         print(f"efgcn: warning: {w}", file=sys.stderr)
-    print("wrote " + ", ".join(str(f) for f in files) + f" and conv2..5 weight files in {args.outdir}")
+    print("wrote " + ", ".join(str(f) for f in files)
+          + f" and conv2..5 weight files in {args.outdir}")
     return 0
 
 
