@@ -300,3 +300,21 @@ def test_ctrl_c_prints_one_line_and_exits_130(tmp_path):
 def test_python_dash_m_efgcn_is_the_same_entry_point():
     r = subprocess.run([*EFGCN, "--version"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == f"efgcn {metadata.version('efgcn')}"
+
+
+def test_require_names_the_extra_and_does_not_hide_a_broken_module(tmp_path, monkeypatch):
+    from efgcn._optional import MissingDependency, require
+    assert require("json", "dev").dumps([1]) == "[1]"
+    with pytest.raises(MissingDependency, match=r"^efgcn show needs matplotlib: "
+                                                r"pip install 'efgcn\[plot\]'$"):
+        monkeypatch.setitem(sys.modules, "matplotlib", None)
+        require("matplotlib", what="efgcn show")
+    # a module that is installed but fails on an import of its own is not "missing"
+    import importlib
+
+    def broken(name):
+        raise ModuleNotFoundError("No module named 'its_own_dependency'",
+                                  name="its_own_dependency")
+    monkeypatch.setattr(importlib, "import_module", broken)
+    with pytest.raises(ModuleNotFoundError, match="its_own_dependency"):
+        require("half_installed", "dev")
