@@ -4,7 +4,8 @@
 * latency.png: latency from the last event to the last output beat per preset: ours with the
   paper schedule, -overlap and -skip-overlap on dense input (the worst case), -skip-overlap at
   the three event rates, next to the paper's PL latency (Table 5) and the 0.5× / 0.1× targets.
-* busy.png: sync-conv busy cycles per channel vs the budget ΔT per layer and preset (load %):
+* busy.png: sync-conv busy cycles per channel holding a vertex (a full sweep: the worst
+  case the budget is for) vs the budget ΔT per layer and preset (load %):
   busy = 9·dim/m·SIZE² + 9 cycles from `Config.sweep_cycles` (the exact count the RTL tests
   assert and bench_top measured), ΔT = `Config.delta_t_cycles`; RTL-measured busy cycles from
   bench_top.json are marked where the file holds them.
@@ -169,12 +170,11 @@ def plot_busy(top: dict | None, out, configs=PRESETS, dpi: int = 130) -> Path:
         for c in configs], fontsize=8)
     ax.set_xlabel("preset")
     ax.set_ylabel("busy cycles per channel / ΔT cycles [%]")
-    ax.set_title("Synchronous convolutions conv2–conv5: busy cycles per channel vs the channel "
-                 "budget ΔT (200 MHz)\nbusy = 9·dim/m·SIZE² + 9 cycles computed from "
-                 "efgcn.config "
-                 "(the exact count test_u_sync_conv asserts and bench_top measured);\n"
-                 "ΔT = the channel period in cycles (conv2/3, conv4/5), m = multipliers per "
-                 "layer by the budget rule", fontsize=10)
+    ax.set_title("Synchronous convolutions conv2–conv5: busy cycles per channel holding a vertex "
+                 "(a full sweep) vs the channel budget ΔT (200 MHz)\nbusy = 9·dim/m·SIZE² + 9 "
+                 "cycles computed from efgcn.config (the exact count test_u_sync_conv asserts "
+                 "and bench_top measured);\nΔT = the channel period in cycles (conv2/3, "
+                 "conv4/5), m = multipliers per layer by the budget rule", fontsize=10)
     ax.legend(ncol=3, fontsize=8, loc="upper left", framealpha=0.9)
     ax.grid(axis="y", alpha=0.25)
     fig.savefig(out, dpi=dpi)
