@@ -5,7 +5,8 @@ costs nothing until a name is used:
 
 - `efgcn.__version__`
 - `get_config(name)`, `Config` (efgcn.config)
-- `read_events(path, sensor=None)`, `write_events(...)`, `as_events(array)` (efgcn.events)
+- `read_events(path, sensor=None, *, fmt=None)`, `write_events(...)`, `as_events(array)`
+  (efgcn.events)
 - `load_bundle(path)`, `write_bundle(...)`, `Bundle`, `BundleError` (efgcn.bundle)
 - `Runtime`, `make_backend(name, cfg, params)` (efgcn.runtime)
 """
