@@ -344,6 +344,21 @@ def test_evt3_vector_words_from_faery(tmp_path):
     assert np.array_equal(E.read_events(f)[0], ev)
 
 
+def test_writers_refuse_times_their_format_cannot_give_back(tmp_path):
+    pytest.importorskip("faery")
+    ev = E.make_events([1, 2], [1, 2], [5, (1 << 63) + 5], [0, 1])
+    one_line(err_of(E.write_events, tmp_path / "o.aedat4", ev, 8, 8),
+             "o.aedat4: record 1: field t", "t < 2^63")                 # int64 in the file
+    # a silence is stored as time words: a span of 2^40 us would be a file of gigabytes
+    ev = E.make_events([1, 2], [1, 2], [5, (1 << 40) + 5], [0, 1])
+    one_line(err_of(E.write_events, tmp_path / "o.raw", ev, 8, 8), "o.raw: record 1: field t")
+    ev = E.make_events([1], [1], [4 * 10 ** 15], [0])
+    one_line(err_of(E.write_events, tmp_path / "o.seconds.txt", ev, 8, 8), "record 0: field t")
+    (tmp_path / "late.txt").write_text("4000000000.5 1 1 1\n")
+    one_line(err_of(E.read_events, tmp_path / "late.txt", (8, 8)), "late.txt: record 0: field t")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["late.txt"]   # nothing half-written
+
+
 def test_detect_format_by_content(tmp_path):
     f = tmp_path / "noext"
     E.write_evt(f, random_events(3), 128, 96)

@@ -8,10 +8,9 @@ import os
 
 import numpy as np
 
+from efgcn.events.faery_io import faery_to_file, from_faery
 from efgcn.events.optional import need
-from efgcn.events.prophesee_raw import from_faery, to_faery
 from efgcn.events.records import KIND_EVENT, EventFileError, as_events
-from efgcn.fileio import atomic_write
 
 
 def read_aedat4(path):
@@ -39,10 +38,16 @@ def read_aedat4(path):
 
 
 def write_aedat4(path, events, sensor_w: int, sensor_h: int) -> None:
-    """One event stream with the sensor as its resolution, LZ4 compressed. EVENT records only."""
+    """One event stream with the sensor as its resolution, LZ4 compressed. EVENT records
+    only; AEDAT4 timestamps are int64, so t < 2^63."""
+    src = os.fspath(path)
     ev = as_events(events)
     assert not np.any(ev["kind"] != KIND_EVENT)
+    big = ev["t"] >= np.uint64(1 << 63)
+    if big.any():
+        i = int(np.argmax(big))
+        raise EventFileError(f"{src}: record {i}: field t = {int(ev['t'][i])} does not fit "
+                             f"AEDAT4 (int64 timestamps: t < 2^63 us)", source=src, record=i,
+                             field="t")
     faery = need("faery", path, "writing AEDAT4")
-    arr = to_faery(ev)
-    atomic_write(path, lambda tmp: faery.events_stream_from_array(arr, (sensor_w, sensor_h))
-                 .to_file(tmp, file_type="aedat"), to_path=True)
+    faery_to_file(faery, path, ev, sensor_w, sensor_h, file_type="aedat")

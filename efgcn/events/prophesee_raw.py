@@ -31,9 +31,9 @@ import re
 
 import numpy as np
 
+from efgcn.events.faery_io import faery_to_file
 from efgcn.events.optional import need
 from efgcn.events.records import KIND_EVENT, EventFileError, as_events, make_events
-from efgcn.fileio import atomic_write
 
 # word type (EVT2: bits 31-28 of a 32-bit word; EVT3: bits 15-12 of a 16-bit word) -> name
 EVT2_TYPES = {0x0: "CD_OFF", 0x1: "CD_ON", 0x8: "EVT_TIME_HIGH", 0xA: "EXT_TRIGGER",
@@ -42,6 +42,7 @@ EVT3_TYPES = {0x0: "EVT_ADDR_Y", 0x2: "EVT_ADDR_X", 0x3: "VECT_BASE_X", 0x4: "VE
               0x5: "VECT_8", 0x6: "EVT_TIME_LOW", 0x7: "CONTINUED_4", 0x8: "EVT_TIME_HIGH",
               0xA: "EXT_TRIGGER", 0xE: "OTHERS", 0xF: "CONTINUED_12"}
 HEADER_MAX = 1 << 20
+MAX_SPAN_US = 1 << 40
 
 
 def _err(src: str, msg: str, field: str) -> EventFileError:
@@ -194,28 +195,21 @@ def read_raw(path, fmt: str | None, sensor: tuple[int, int] | None):
                              "pixel events before a time base or address skipped": untimed}
 
 
-def from_faery(parts) -> np.ndarray:
-    """EVENT records from faery packets (dtype faery.EVENTS_DTYPE: t, x, y, on)."""
-    if not parts:
-        return make_events([], [], [], [])
-    a = np.concatenate(parts)
-    return make_events(a["x"], a["y"], a["t"], a["on"].astype(np.uint8))
-
-
-def to_faery(ev: np.ndarray) -> np.ndarray:
-    import faery                      # callers have checked it is there (optional.need)
-    out = np.zeros(len(ev), faery.EVENTS_DTYPE)
-    out["t"], out["x"], out["y"], out["on"] = ev["t"], ev["x"], ev["y"], ev["p"] == 1
-    return out
-
-
 def write_raw(path, events, sensor_w: int, sensor_h: int, fmt: str) -> None:
     """An EVT2 / EVT3 `.raw` file (header with geometry and `% t0`), written by faery. EVENT
-    records only. faery puts a TIME_HIGH word in every wrap of the time counter, so steps of
-    any length read back exactly."""
+    records only. faery puts TIME_HIGH words through every silence, so any step reads back
+    exactly, but a silence costs words (EVT2 one per 2^26 µs, EVT3 about four per 2^24 µs):
+    a stream may span at most MAX_SPAN_US (2^40 µs, 12.7 days), not a file of gigabytes."""
+    src = os.fspath(path)
     ev = as_events(events)
     assert not np.any(ev["kind"] != KIND_EVENT)
+    if len(ev) and int(ev["t"][-1]) - int(ev["t"][0]) >= MAX_SPAN_US:
+        i = int(np.argmax(ev["t"] - ev["t"][0] >= np.uint64(MAX_SPAN_US)))
+        raise EventFileError(f"{src}: record {i}: field t = {int(ev['t'][i])} is "
+                             f"{int(ev['t'][i]) - int(ev['t'][0])} us after the first event; "
+                             f"{fmt.upper()} files written here span less than 2^40 us "
+                             f"(12.7 days; silences are stored as time words)", source=src,
+                             record=i, field="t")
     faery = need("faery", path, f"writing {fmt.upper()} (Prophesee .raw)")
-    arr = to_faery(ev)
-    atomic_write(path, lambda tmp: faery.events_stream_from_array(arr, (sensor_w, sensor_h))
-                 .to_file(tmp, version=fmt, zero_t0=True, file_type="evt"), to_path=True)
+    faery_to_file(faery, path, ev, sensor_w, sensor_h, version=fmt, zero_t0=True,
+                  file_type="evt")

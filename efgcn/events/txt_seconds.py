@@ -14,6 +14,7 @@ from efgcn.events.records import KIND_EVENT, EventFileError, as_events, make_eve
 from efgcn.fileio import atomic_write
 
 FIELDS = ("t", "x", "y", "p")
+T_MAX_S = 4e9                  # below it float64 seconds resolve 0.5 µs, so t is exact
 
 
 def _first_bad_line(path, src: str) -> EventFileError | None:
@@ -63,16 +64,28 @@ def read_txt_seconds(path) -> np.ndarray:
     if bad.any():
         raise _first_bad_line(path, src) or EventFileError(
             f"{src}: record {int(np.argmax(bad))}: bad value", source=src)
+    late = t >= T_MAX_S
+    if late.any():
+        i = int(np.argmax(late))
+        raise EventFileError(f"{src}: record {i}: field t = {t[i]!r} s is beyond {T_MAX_S:.0e} "
+                             f"s, where float seconds no longer give exact microseconds",
+                             source=src, record=i, field="t")
     return make_events(x.astype(np.int64), y.astype(np.int64),
                        np.rint(t * 1e6).astype(np.uint64), p.astype(np.int64))
 
 
 def write_txt_seconds(path, events) -> None:
-    """`t x y p` lines, t in seconds with 6 decimals (exact µs). EVENT records only (the
-    registry refuses ADVANCE / RESET records before calling this)."""
+    """`t x y p` lines, t in seconds with 6 decimals (exact µs; t < 4·10⁹ s). EVENT records
+    only (the registry refuses ADVANCE / RESET records before calling this)."""
     ev = as_events(events)
     assert not np.any(ev["kind"] != KIND_EVENT)
     t = ev["t"]
+    late = t >= np.uint64(T_MAX_S * 1e6)
+    if late.any():
+        i, src = int(np.argmax(late)), os.fspath(path)
+        raise EventFileError(f"{src}: record {i}: field t = {int(t[i])} us is beyond "
+                             f"{T_MAX_S:.0e} s, which t x y p seconds text cannot read back "
+                             f"exactly", source=src, record=i, field="t")
     sec, us = (t // np.uint64(1_000_000)).tolist(), (t % np.uint64(1_000_000)).tolist()
     body = "".join(f"{s}.{u:06d} {x} {y} {p}\n" for s, u, x, y, p in
                    zip(sec, us, ev["x"].tolist(), ev["y"].tolist(), ev["p"].tolist()))
