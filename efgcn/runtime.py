@@ -30,13 +30,20 @@ class TimedPrediction:
 
 
 class GoldenBackend:
+    """The bit-exact golden model, streaming (`efgcn.golden.pipeline.stream`): memory stays
+    bounded however long the stream, and a long silence costs O(1) per output period."""
     name = "golden"
 
     def __init__(self, cfg: Config, params: QuantParams):
         self.cfg, self.params = cfg, params
 
+    def periods(self, beats: np.ndarray):
+        """(segment, period, burst) of every output grid, in order, as they are produced."""
+        for p in pipeline.stream(self.cfg, self.params, beats=beats):
+            yield p.seg, p.period, packing.grid_to_beats(p.grid)
+
     def process(self, beats: np.ndarray) -> list[np.ndarray]:
-        return pipeline.run(self.cfg, self.params, beats=beats).output_beats()
+        return [b for _, _, b in self.periods(beats)]
 
 
 class PynqBackend:
@@ -127,21 +134,32 @@ def _free(buf) -> None:
         free()
 
 
+def _period_runs(cfg: Config, beats: np.ndarray):
+    """(segment, first period, end period) per run of CLOSE tokens, from the golden input stage
+    chunk by chunk (a run closes channels lo..hi-1, so it ends periods lo//cpo .. hi//cpo - 1:
+    period k ends with channel k*cpo + cpo - 1)."""
+    norm = stream.Normaliser(cfg)
+    per = stream.channels_per_output(cfg)
+    chunk = pipeline.CHUNK
+    for a in range(0, len(beats), chunk):
+        ops = norm.feed(*stream.beat_fields(beats[a:a + chunk], a)).ops
+        for op in ops[ops["kind"] == stream.TOK_CLOSE]:
+            lo, hi = int(op["lo"]) // per, int(op["hi"]) // per
+            if hi > lo:
+                yield int(op["seg"]), lo, hi
+
+
 def expected_grids(cfg: Config, beats: np.ndarray) -> int:
     """How many output bursts a stream produces (from the golden input stage alone)."""
-    toks = stream.normalise_beats(cfg, beats).tokens
-    closes = toks[toks["kind"] == stream.TOK_CLOSE]
-    per = stream.channels_per_output(cfg)
-    return int(np.sum(closes["chan"] % per == per - 1))
+    return sum(hi - lo for _, lo, hi in _period_runs(cfg, np.asarray(beats, np.uint64)))
 
 
-def segment_periods(cfg: Config, beats: np.ndarray) -> list[tuple[int, int]]:
-    """(segment, period) of every output grid, in order, from the golden input stage."""
-    toks = stream.normalise_beats(cfg, beats).tokens
-    closes = toks[toks["kind"] == stream.TOK_CLOSE]
-    per = stream.channels_per_output(cfg)
-    last = closes[closes["chan"] % per == per - 1]
-    return [(int(c["seg"]), int(c["chan"]) // per) for c in last]
+def segment_periods(cfg: Config, beats: np.ndarray):
+    """(segment, period) of every output grid, in order, from the golden input stage
+    (an iterator: a long silence is many periods)."""
+    for seg, lo, hi in _period_runs(cfg, np.asarray(beats, np.uint64)):
+        for k in range(lo, hi):
+            yield seg, k
 
 
 class Runtime:
@@ -152,19 +170,31 @@ class Runtime:
 
     def run(self, events: np.ndarray | None = None, beats: np.ndarray | None = None
             ) -> list[TimedPrediction]:
-        beats = packing.pack_events(events) if beats is None else np.asarray(beats, np.uint64)
-        bursts = self.backend.process(beats)
-        where = segment_periods(self.cfg, beats)
-        if len(bursts) != len(where):
-            raise RuntimeError(f"{self.backend.name}: {len(bursts)} grids, expected {len(where)}")
-        dim = self.cfg.dim(5)
-        grids = [(seg, k, packing.beats_to_grid(b, dim).astype(np.int64))
-                 for (seg, k), b in zip(where, bursts)]
-        zp5 = self.params.layers[4].zp_out
-        period_us = self.cfg.tick_us * self.cfg.ticks_per_output
-        return [TimedPrediction(p.seg, p.period, int((p.period + 1) * period_us), p.label,
-                                p.logits.tolist())
-                for p in pipeline.head_predictions(self.params, grids, zp5)]
+        return list(self.stream(events, beats))
+
+    def stream(self, events: np.ndarray | None = None, beats: np.ndarray | None = None):
+        """Predictions one by one as the backend produces grids. Events are converted to beats
+        as the host sends them (`packing.events_to_beats`: ADVANCE beats fill gaps of 2^31 us
+        or more, so any gap in a file reaches the core exactly)."""
+        cfg = self.cfg
+        beats = packing.events_to_beats(events, cfg.sensor_w, cfg.sensor_h) if beats is None \
+            else np.asarray(beats, np.uint64)
+        if hasattr(self.backend, "periods"):             # a streaming backend numbers its grids
+            where_bursts = self.backend.periods(beats)
+        else:
+            bursts = self.backend.process(beats)
+            where = list(segment_periods(cfg, beats))
+            if len(bursts) != len(where):
+                raise RuntimeError(f"{self.backend.name}: {len(bursts)} grids, expected "
+                                   f"{len(where)}")
+            where_bursts = ((seg, k, b) for (seg, k), b in zip(where, bursts))
+        dim = cfg.dim(5)
+        head = pipeline.Head(self.params, self.params.layers[4].zp_out)
+        period_us = cfg.tick_us * cfg.ticks_per_output
+        for seg, k, b in where_bursts:
+            p = head.push(seg, k, packing.beats_to_grid(b, dim).astype(np.int64))
+            yield TimedPrediction(p.seg, p.period, int((p.period + 1) * period_us), p.label,
+                                  p.logits.tolist())
 
 
 def make_backend(name: str, cfg: Config, params: QuantParams, **kw):
