@@ -12,7 +12,7 @@ naming the file, the line or record and the field. Nothing is dropped or clipped
 
 Modules: records (dtype, constructors, sensor, summary), validate, evt, txt, txt_seconds,
 dataset_formats (.dat, .bin, AEDAT 1/2), prophesee_raw (EVT2/EVT3), aedat4, arrays (.npy,
-.npz), hdf5, registry, bench.
+.npz), hdf5, registry, bench; optional (the `formats` extra's imports) and faery_io.
 """
 from efgcn.events.records import (EVENT_DTYPE, EVT_HEADER, EVT_HEADER_SIZE, EVT_MAGIC,
                                   EVT_RECORD_DTYPE, EVT_VERSION, KIND_ADVANCE, KIND_EVENT,
