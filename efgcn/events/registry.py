@@ -96,7 +96,7 @@ def _sniff_text(head: bytes) -> str | None:
 
 def detect_format(path) -> str:
     """The format name of an existing file: by extension, and by content where the extension
-    is ambiguous (`.txt`: integer first column = txt, decimal seconds = txt-seconds; `.dat`:
+    is ambiguous (`.txt`: txt unless the first record's first field is decimal seconds; `.dat`:
     Prophesee DAT unless it is event text; `.raw`: the EVT header; `.aedat`: version line) or
     unknown (magic numbers). Raises EventFileError when it cannot tell."""
     src = os.fspath(path)
@@ -112,11 +112,7 @@ def detect_format(path) -> str:
         text = _sniff_text(head)
         if ext == ".dat" and (head.startswith(b"% ") or text is None or not head):
             return "dat"
-        if text is None:
-            raise EventFileError(f"{src}: not an event text file (expected 'x y t p' lines, t "
-                                 f"in us, or 't x y p' with t in seconds)", source=src,
-                                 field="format")
-        return text
+        return text or "txt"             # the native parser names the bad line exactly
     if ext == ".raw" or head.startswith(b"% evt") or head.startswith(b"% format"):
         version = prophesee_raw.read_header(path)[1]
         if version in ("evt2", "evt3"):
