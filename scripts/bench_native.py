@@ -1,0 +1,35 @@
+#!/usr/bin/env python3
+"""Simulated cycles/s of the whole core, native harness (Verilator flag variants) vs cocotb,
+on one b-128-100ms stream in one run (efgcn.sim.speed does the work).
+
+    python scripts/bench_native.py [--config b-128-100ms] [--events 1500] [--windows 0.26]
+                                   [--variants 0,3,6] [--no-cocotb] [--out out/bench_native.json]
+"""
+from __future__ import annotations
+
+import argparse
+
+from efgcn.sim import speed
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default="b-128-100ms")
+    p.add_argument("--events", type=int, default=1500)
+    p.add_argument("--windows", type=float, default=0.26)
+    p.add_argument("--variants", default=None,
+                   help="comma list of indices into efgcn.sim.speed.VARIANTS (default: all)")
+    p.add_argument("--no-cocotb", action="store_true")
+    p.add_argument("--out", default="out/bench_native.json")
+    a = p.parse_args()
+    variants = speed.VARIANTS if a.variants is None else \
+        tuple(speed.VARIANTS[int(i)] for i in a.variants.split(","))
+    res = speed.run_bench(a.config, a.events, a.windows, variants, not a.no_cocotb, a.out)
+    print(speed.table(res))
+    if res.get("ratio_best_native_to_cocotb"):
+        print(f"best native ({res['best_native']}) / cocotb: "
+              f"{res['ratio_best_native_to_cocotb']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
