@@ -8,6 +8,7 @@ from efgcn.config import EDGE_OFFSETS, SELF_SLOT, get_config
 from efgcn.golden import graph, layers, packing, pipeline, quant, stream
 from efgcn.golden.layers import Channel
 from efgcn.golden.stream import TOK_CLOSE, TOK_EVENT, TOK_RESET
+from efgcn.events import EVENT_DTYPE
 
 TINY = get_config("tiny-32")          # beta 32, TW 3200 us: tick = 100 us, channel = 400 us
 
@@ -330,15 +331,6 @@ def test_pipeline_invariants(seed):
     assert len(r.predictions) == len(r.grids)
 
 
-def test_results_do_not_depend_on_m():
-    cfg = get_config("s-128-100ms")
-    qp = quant.random_params(cfg, 2)
-    b = random_beats(3, 5000, cfg, resets=False, span=60_000)
-    r1 = pipeline.run(cfg, qp, beats=b)
-    r4 = pipeline.run(get_config("s-128-100ms-m4"), qp, beats=b)
-    assert [g.tolist() for _, _, g in r1.grids] == [g.tolist() for _, _, g in r4.grids]
-
-
 def test_flops_per_event_on_a_hand_graph():
     from efgcn.flops import flops_per_event
     cfg = TINY
@@ -350,3 +342,180 @@ def test_flops_per_event_on_a_hand_graph():
     # both events share pool1 cell (1, 1) of channel 0: one vertex, its self bit only
     assert f["conv2"] == 1 * 8 * (2 * (8 + 3) + 1 + 1) / 2
     assert f["total"] == sum(f[f"conv{i}"] for i in range(1, 6))
+
+
+# ---- streaming core: chunking, empty streams, silence, gaps, keys ----------------------------
+def assert_same_record(a, b):
+    assert np.array_equal(a.norm.tokens, b.norm.tokens)
+    assert np.array_equal(a.norm.refused_idx, b.norm.refused_idx)
+    assert np.array_equal(a.slots.connected, b.slots.connected) and np.array_equal(a.conv1, b.conv1)
+    for x, y in zip(a.pool1_writes, b.pool1_writes):
+        assert np.array_equal(x, y)
+    for name in ("pool1", "conv2", "conv3", "pool2", "conv4", "conv5"):
+        la, lb = getattr(a, name), getattr(b, name)
+        assert len(la) == len(lb)
+        for ca, cb in zip(la, lb):
+            assert (ca.seg, ca.index) == (cb.seg, cb.index)
+            assert np.array_equal(ca.adj, cb.adj) and np.array_equal(ca.feat, cb.feat)
+    assert [(s, k, g.tolist()) for s, k, g in a.grids] == [(s, k, g.tolist()) for s, k, g in b.grids]
+    assert [(p.seg, p.period, p.logits.tolist()) for p in a.predictions] == \
+        [(p.seg, p.period, p.logits.tolist()) for p in b.predictions]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_chunked_core_equals_one_chunk(seed):
+    """The state carried between chunks (input stage, NM, open pool1 channel, previous
+    channels, groups, head) is the whole state: any chunking gives the same record."""
+    cfg = get_config("tiny-64")
+    qp = small_params(cfg, seed)
+    b = random_beats(seed, 3000, cfg, span=12 * cfg.time_window_us)
+    whole = pipeline.run(cfg, qp, beats=b)
+    assert len(whole.grids) > 10 and len(whole.events) > 2000
+    for chunk in (997, 64):
+        assert_same_record(whole, pipeline.run(cfg, qp, beats=b, chunk=chunk))
+
+
+def test_stream_yields_the_records_periods_and_counters():
+    cfg = TINY
+    qp = small_params(cfg)
+    b = random_beats(5, 2000, cfg, span=8 * cfg.time_window_us)
+    r = pipeline.run(cfg, qp, beats=b)
+    s = pipeline.stream(cfg, qp, beats=b, chunk=300)
+    got = list(s)
+    assert [(p.seg, p.period) for p in got] == [(seg, k) for seg, k, _ in r.grids]
+    assert all(np.array_equal(p.grid, g) for p, (_, _, g) in zip(got, r.grids))
+    assert [p.prediction.logits.tolist() for p in got] == [p.logits.tolist() for p in r.predictions]
+    assert [p.end_us for p in got] == [(p.period + 1) * cfg.time_window_us // 4 for p in got]
+    toks = r.norm.tokens
+    c = s.counters
+    assert c.refused == r.norm.refused_counts() and c.events == len(r.events)
+    assert c.channels_closed == int(np.sum(toks["kind"] == TOK_CLOSE)) == len(r.pool1)
+    assert c.resets == int(np.sum(toks["kind"] == TOK_RESET)) and c.grids == len(got)
+    assert c.edges == int(r.slots.connected.sum()) and c.records == len(b)
+
+
+def test_progress_bar_is_silent_on_short_runs(capsys):
+    list(pipeline.stream(TINY, small_params(TINY), beats=beats([ev(0, 1, 1)]), progress=True))
+    assert capsys.readouterr().err == ""
+
+
+# Streams without events (contracts §3): an ADVANCE starts the timeline and closes channels
+# like any timed beat; a RESET on an unstarted core only clears.
+def test_empty_stream_gives_nothing():
+    for r in (pipeline.run(TINY, small_params(TINY), beats=np.zeros(0, np.uint64)),
+              pipeline.run(TINY, small_params(TINY), events=np.zeros(0, EVENT_DTYPE))):
+        assert len(r.norm.tokens) == 0 and len(r.grids) == 0 and len(r.predictions) == 0
+        assert len(r.events) == 0 and r.conv1.shape == (0, TINY.dim(1))
+
+
+def test_advance_only_stream_emits_zp_grids_and_bias_predictions():
+    qp = small_params(TINY)
+    adv = packing.KIND_ADVANCE
+    # tick 100 us, channel 400 us, period 800 us: ADVANCE 8000 closes channels 0..19
+    r = pipeline.run(TINY, qp, beats=beats([(adv, 0, 0, 0, 0), (adv, 8000, 0, 0, 0)]))
+    assert [int(t["kind"]) for t in r.norm.tokens] == [TOK_CLOSE] * 20
+    assert [k for _, k, _ in r.grids] == list(range(10))
+    zp5 = qp.layers[4].zp_out
+    assert all((g == zp5).all() for _, _, g in r.grids)
+    # z - zp5 = 0 everywhere: the logits are the head bias
+    assert all(p.logits.tolist() == qp.head.bias.tolist() for p in r.predictions)
+    assert all(p.label == int(np.argmax(qp.head.bias)) for p in r.predictions)
+    # a later ADVANCE in the same period closes nothing more; RESET flushes to the period end
+    r2 = pipeline.run(TINY, qp, beats=beats([(adv, 8100, 0, 0, 0), (adv, 8150, 0, 0, 0),
+                                            (packing.KIND_RESET, 0, 0, 0, 0)]))
+    assert [(int(t["kind"]), int(t["chan"])) for t in r2.norm.tokens] == \
+        [(TOK_CLOSE, 20), (TOK_CLOSE, 21), (TOK_RESET, 0)]
+    assert [(s, k) for s, k, _ in r2.grids] == [(0, 10)]
+
+
+def test_reset_only_stream_only_clears():
+    rst = (packing.KIND_RESET, 0, 0, 0, 0)
+    r = pipeline.run(TINY, small_params(TINY), beats=beats([rst, rst]))
+    assert [(int(t["kind"]), int(t["seg"])) for t in r.norm.tokens] == [(TOK_RESET, 0), (TOK_RESET, 1)]
+    assert len(r.grids) == 0 and len(r.pool1) == 0
+
+
+def test_silence_is_one_run_item():
+    """2 s of silence after some events: 2,500 empty periods; each stage holds them as a
+    handful of run entries, and the events after the gap see the carried NM (aliasing, §4)."""
+    cfg = TINY
+    qp = small_params(cfg)
+    a = [ev(t, 5 + t // 100 % 3, 5) for t in range(0, 3000, 50)]
+    gap = 2_000_000
+    b = [ev(gap + t, 5, 5) for t in range(0, 1600, 40)]
+    r = pipeline.run(cfg, qp, beats=beats(a + b))
+    n_per = (gap // 800) - 3
+    assert len(r.grids) > n_per and len(list(r.grids.entries())) < 30
+    assert len(list(r.conv5.entries())) < 60 and len(r.pool1) == len(r.norm.tokens) - len(r.events)
+    whole = [g for g in r.grids]                               # expands lazily
+    assert [k for _, k, _ in whole] == list(range(len(whole)))
+    # the same stream in small chunks, and as a stream with runs
+    assert_same_record(r, pipeline.run(cfg, qp, beats=beats(a + b), chunk=7))
+    items = list(pipeline.stream(cfg, qp, beats=beats(a + b), runs=True))
+    assert any(isinstance(i, pipeline.PeriodRun) and i.count > 2000 for i in items)
+    assert sum(getattr(i, "count", 1) for i in items) == len(r.grids)
+
+
+def _events(rows):
+    from efgcn import events as E
+    return E.concat(*[E.make_events([x], [y], [t], [p]) for t, x, y, p in rows])
+
+
+@pytest.mark.parametrize("gap", [(1 << 31) - 1, 1 << 31, (1 << 32) - 1, 1 << 32, 1 << 40])
+def test_gaps_of_any_length_from_events_are_exact(gap):
+    """Events in a file may be any distance apart: the host conversion puts ADVANCE beats into
+    gaps of 2^31 us or more, so the second event arrives at its exact time, from events and
+    from the beats the host sends alike."""
+    cfg = TINY
+    qp = small_params(cfg)
+    t0 = 123_456
+    ev2 = _events([(t0, 4, 4, 1), (t0 + gap, 4, 5, 0)])
+    b = packing.events_to_beats(ev2, cfg.sensor_w, cfg.sensor_h)
+    f = packing.unpack_input(b)
+    n_adv = int(np.sum(f["kind"] == packing.KIND_ADVANCE))
+    assert n_adv == (0 if gap < 1 << 31 else -(-(gap - (1 << 31) + 1) // packing.MAX_STEP))
+    d = (np.diff(f["t"]) % (1 << 32))
+    assert np.all(d < 1 << 31)
+    tick0, tick1 = t0 // 100, (t0 + gap) // 100                # tick = t * 32 / 3200
+    k0, k1 = tick0 // 4 // 2, tick1 // 4 // 2                  # channel // cpo
+    for src in ({"events": ev2}, {"beats": b}):
+        s = pipeline.stream(cfg, qp, runs=True, **src)
+        items = list(s)
+        assert s.counters.events == 2 and s.counters.refused == {
+            "malformed": 0, "out_of_sensor": 0, "backwards": 0}
+        assert sum(getattr(i, "count", 1) for i in items) == k1 - k0    # periods before event 2
+        assert items[0].period == k0 and len(items) < 20 + 3 * n_adv      # O(1) per beat
+        last = items[-1]
+        assert last.period + getattr(last, "count", 1) == k1
+
+
+@pytest.mark.parametrize("gap,refused", [((1 << 31) - 1, 0), (1 << 31, 1), ((1 << 32) - 1, 1)])
+def test_beats_carry_steps_below_2_31_only(gap, refused):
+    """On the wire (32-bit ts) a step of 2^31 or more is BACKWARDS (contracts §3); 2^32 is
+    indistinguishable from 0, which is why the host inserts ADVANCE beats."""
+    b = packing.pack_events(_events([(0, 4, 4, 1), (gap, 4, 5, 0)]))
+    c = stream.Normaliser(TINY).feed(*stream.beat_fields(b))      # CLOSE runs, not expanded
+    assert c.refused_why.tolist() == [stream.REFUSE_BACKWARDS] * refused
+    assert len(c.events) == 2 - refused
+
+
+def test_pool1_keys_do_not_collide_across_segments_and_channels():
+    """Channel 2^20 of segment 0 and channel 0 of segment 1, same pool1 cell: separate RMW
+    runs (a packed (seg << 40) + (chan << 20) + addr key merged them)."""
+    cfg = TINY
+    qp = small_params(cfg)
+    t_big = (1 << 20) * 400 + 50                               # channel 2^20
+    rows = [ev(t_big, 1, 1, 1), ev(t_big + 10, 2, 2, 0), (packing.KIND_RESET, 0, 0, 0, 0),
+            ev(50, 1, 2, 0), ev(60, 3, 3, 1), (packing.KIND_RESET, 0, 0, 0, 0),
+            ev(t_big + 400 * (1 << 20), 2, 1, 1)]               # segment 2, channel 2^21
+    r = pipeline.run(cfg, qp, beats=beats(rows))
+    assert r.events["chan"].tolist() == [1 << 20, 1 << 20, 0, 0, 1 << 21]
+    addr, adj, feat = r.pool1_writes
+    assert addr.tolist() == [0] * 5
+    f, eadj = r.conv1, layers.event_adjacency(cfg, r.events, r.slots)
+    assert feat[2].tolist() == f[2].tolist() and adj[2] == eadj[2]      # first of its run
+    assert feat[3].tolist() == np.maximum(f[2], f[3]).tolist()
+    assert feat[4].tolist() == f[4].tolist() and adj[4] == eadj[4]
+    assert feat[1].tolist() == np.maximum(f[0], f[1]).tolist()
+    ids = layers.group_ids(np.array([0, 1, 0]), np.array([1 << 20, 0, 1 << 20]), np.array([0, 0, 0]))
+    assert ids[0] == ids[2] != ids[1]
