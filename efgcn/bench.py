@@ -72,3 +72,64 @@ def bench_golden(config: str = "b-128-100ms", n: int = 1_000_000, out: str | Non
     path.write_text(json.dumps(res, indent=2))
     print(f"written {path}")
     return res
+
+
+# ---- the whole golden pipeline, streaming (efgcn bench golden --pipeline) -----------------
+GAPS_US = (1_000_000, 60_000_000, (1 << 31) - 1)     # 1 s, 60 s, the largest legal beat step
+
+
+def _gap_events(cfg, gap_us: int, n_side: int = 10_000) -> np.ndarray:
+    """n_side events at 1 M events/s, a silence of gap_us, n_side events more."""
+    from efgcn.events import concat
+    a = synthetic_events(cfg, n_side, seed=1)
+    b = synthetic_events(cfg, n_side, seed=2)
+    b["t"] += a["t"][-1] + gap_us
+    return concat(a, b)
+
+
+def pipeline_child(config: str, n: int, gap_us: int | None = None) -> dict:
+    """One measurement in a fresh process: golden `pipeline.stream` over synthetic events,
+    CPU seconds of this process (one core) and its peak RSS (ru_maxrss, input included)."""
+    import resource
+    cfg = get_config(config)
+    ev = synthetic_events(cfg, n) if gap_us is None else _gap_events(cfg, gap_us)
+    qp = quant.random_params(cfg, 0)
+    rss_input = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t0 = time.process_time()
+    w0 = time.perf_counter()
+    s = pipeline.stream(cfg, qp, events=ev)
+    periods = sum(1 for _ in s)
+    cpu = time.process_time() - t0
+    return {"config": config, "events": len(ev), "gap_us": gap_us, "cpu_s": cpu,
+            "wall_s": time.perf_counter() - w0, "events_per_s_cpu": len(ev) / cpu,
+            "periods": periods, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            / 1024, "rss_after_input_mb": rss_input,
+            "channels_closed": s.counters.channels_closed, "edges": s.counters.edges}
+
+
+def _in_child(fn, *args) -> dict:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
+        return ex.submit(fn, *args).result()
+
+
+def bench_pipeline(config: str = "b-128-100ms", sizes=(500_000, 5_000_000), gaps=GAPS_US,
+                   out: str | None = None) -> dict:
+    """Events/s (CPU, one core) and peak RSS of the streaming golden pipeline per stream size,
+    and time and memory for silences of each length; every figure from its own process."""
+    rows = [_in_child(pipeline_child, config, n) for n in sizes]
+    rows += [_in_child(pipeline_child, config, 0, g) for g in gaps]
+    print("| input | events | CPU s | events/s (CPU) | periods | peak RSS MB |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        what = f"{r['events']:,} events" if r["gap_us"] is None else \
+            f"gap {r['gap_us'] / 1e6:g} s"
+        print(f"| {what} | {r['events']:,} | {r['cpu_s']:.2f} | {r['events_per_s_cpu']:,.0f} | "
+              f"{r['periods']:,} | {r['peak_rss_mb']:.0f} |")
+    res = {"config": config, "runs": rows}
+    path = Path(out or "out/bench_golden_pipeline.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=2))
+    print(f"written {path}")
+    return res
