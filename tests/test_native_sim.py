@@ -150,3 +150,34 @@ def test_harness_reads_the_words_of_efgcn_regmap():
     want = {n: a for r in regmap.REGISTERS if r.access != "wo" for n, a in r.words()}
     assert got == want
     assert Path(B.HARNESS).is_file()
+
+
+def test_cli_sim_json(setup, tmp_path, capsys):
+    """`efgcn sim FILE --config tiny-32 --json` on an event file: per-grid latency, cadence,
+    overruns and the verdict (the test's quick build flags, so the build is shared)."""
+    import json
+
+    from efgcn import events as E
+    from efgcn.cli import main
+    cfg, _, _ = setup
+    ev = synthetic_events(cfg, 300, seed=13, rate_hz=300 / (0.8 * cfg.time_window_us * 1e-6))
+    path = tmp_path / "rec.evt"
+    E.write_events(path, ev, cfg.sensor_w, cfg.sensor_h)
+    # random_params(cfg, 1), as the fixture's build
+    rc = main(["sim", str(path), "--config", CONFIG, "--seed", "1", "--stall", "1:2", "--json",
+               "--verilator-flags", " ".join(B.QUICK_FLAGS)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["bit_exact"] and out["sim"]["build_cached"]
+    assert len(out["grids"]) == out["golden_grids"] >= 2
+    assert all(g["latency_cycles"] > cfg.sweep_cycles(2) for g in out["grids"])
+    assert out["input"]["beats_accepted"] == 300 and out["input"]["cycles_per_beat"] >= 1
+    assert set(out["overruns"]) == {"OVERRUN_CONV2", "OVERRUN_CONV3", "OVERRUN_CONV4",
+                                    "OVERRUN_CONV5", "OVERRUN_OUT"}
+
+
+def test_cli_sim_bad_pace(capsys):
+    from efgcn.cli import main
+    assert main(["sim", "nofile.evt", "--config", CONFIG, "--pace", "fast"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["efgcn: error: sim: --pace wants max, realtime or an event rate in events/s, "
+                   "got 'fast'"]
