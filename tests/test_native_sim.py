@@ -181,3 +181,18 @@ def test_cli_sim_bad_pace(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["efgcn: error: sim: --pace wants max, realtime or an event rate in events/s, "
                    "got 'fast'"]
+
+
+def test_runtime_sim_backend(setup):
+    """efgcn.runtime's `sim` backend runs natively: the golden backend's predictions."""
+    import dataclasses
+
+    from efgcn.runtime import Runtime, make_backend
+    cfg, qp, _ = setup
+    beats = stream(cfg, 500, 1.3, seed=17)
+    gold = Runtime(cfg, qp, make_backend("golden", cfg, qp)).run(beats=beats)
+    backend = make_backend("sim", cfg, qp, flags=B.QUICK_FLAGS)
+    sim = Runtime(cfg, qp, backend).run(beats=beats)
+    assert len(gold) >= 4
+    assert [dataclasses.asdict(p) for p in sim] == [dataclasses.asdict(p) for p in gold]
+    assert backend.last_stats["counters"]["GRIDS_OUT"] == len(gold)
