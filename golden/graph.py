@@ -134,13 +134,19 @@ def slot_records(cfg: Config, ev: np.ndarray) -> np.ndarray:
     word = tick << 1 | ev["p"].astype(np.int32)                  # NM word {tick, p}
     start = segment_starts(ev)
     rec = np.empty((n, N_SLOTS), np.uint8)
-    for a, b, src in neighbour_sources(cfg, ev):
-        w = word.take(src)                 # src = -1 reads the last word; masked below
-        d = (tick[a:b, None] - (w >> 1)) & mask
-        ok = (d <= MAX_DT) & (src >= start[a:b, None])
-        r = (((w & 1) << 2 | d) << 1 | 1)
-        r *= ok
-        rec[a:b] = r
+    step = 1 << 14                         # records in steps of whole sub-chunks: fewer calls
+    src = np.empty((min(n, step), N_SLOTS), np.int32)
+    lo = 0
+    for a, b, s in neighbour_sources(cfg, ev):
+        src[a - lo:b - lo] = s
+        if b - lo == step or b == n:
+            w = word.take(src[:b - lo])    # src = -1 reads the last word; masked below
+            d = (tick[lo:b, None] - (w >> 1)) & mask
+            ok = (d <= MAX_DT) & (src[:b - lo] >= start[lo:b, None])
+            r = (((w & 1) << 2 | d) << 1 | 1)
+            r *= ok
+            rec[lo:b] = r
+            lo = b
     return rec
 
 

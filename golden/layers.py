@@ -6,6 +6,7 @@ exists) and `Channel.feat` [G, G, dim] codes, indexed [y, x]. Cells that do not 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -244,6 +245,12 @@ def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,jk->ik", a, b).astype(np.int64)
 
 
+@functools.lru_cache(maxsize=None)
+def _inner_cells(g: int) -> np.ndarray:
+    """Padded-grid indices of the G x G cells (row-major)."""
+    return ((np.arange(g)[:, None] + 1) * (g + 2) + np.arange(g)[None, :] + 1).reshape(-1)
+
+
 @dataclasses.dataclass
 class Projection:
     """Feature part of every message a channel sends, (q - zp_in) @ Wf, for every cell of the
@@ -269,14 +276,19 @@ def project(lp: LayerParams, zp_in: int, ch: Channel | None, g: int) -> Projecti
         ys, xs = np.mgrid[0:g, 0:g].reshape(2, -1)
     else:                                    # absent cells hold 0: one row for them all
         ys, xs = np.nonzero(ex)
-    inner = (np.arange(g)[:, None] + 1) * gp + np.arange(g)[None, :] + 1
-    lut[inner.reshape(-1)] = 1
+    lut[_inner_cells(g)] = 1
     lut[(ys + 1) * gp + xs + 1] = np.arange(2, 2 + ys.size)
     rows = np.empty((2 + ys.size, lp.dim), np.int64)
     rows[0] = 0
     rows[1] = _matmul(np.full((1, d_in), -zp_in, ft), wf)[0]
     rows[2:] = _matmul((ch.feat[ys, xs] - zp_in).astype(ft), wf)
     return Projection(lut, rows)
+
+
+def adjacency_bits(adj: np.ndarray) -> np.ndarray:
+    """[n, 18] uint8 0/1: bit b of each 18-bit adjacency word."""
+    b = np.ascontiguousarray(adj, dtype="<u4").view(np.uint8).reshape(-1, 4)
+    return np.unpackbits(b, axis=1, count=ADJ_BITS, bitorder="little")
 
 
 _BIT_DX = np.array([adj_offset(b)[0] for b in range(ADJ_BITS)], np.int64)
@@ -312,7 +324,7 @@ def sync_conv_projected(lp: LayerParams, cur: Channel, proj_cur: Projection,
     if ys.size:
         consts = message_constants(lp) if consts is None else consts
         a = cur.adj[ys, xs]
-        vi, bi = np.nonzero((a[:, None] >> np.arange(ADJ_BITS)) & 1)
+        vi, bi = np.nonzero(adjacency_bits(a))
         gp = g + 2
         cell = (ys[vi] + 1 + _BIT_DY[bi]) * gp + xs[vi] + 1 + _BIT_DX[bi]
         prev = _BIT_DT[bi] != 0
@@ -363,7 +375,7 @@ def pool_channels(parts: list[Channel | None], factor: int, seg: int, index: int
         if not ys.size:
             continue
         a = ch.adj[ys, xs]
-        bits = (a[:, None] >> np.arange(ADJ_BITS)) & 1
+        bits = adjacency_bits(a).astype(np.int64)
         masks = bits << table[tpos, xs % factor, ys % factor]
         adj = np.bitwise_or.reduce(masks, axis=1) | SELF
         np.bitwise_or.at(out.adj, (ys // factor, xs // factor), adj)
