@@ -519,3 +519,11 @@ def test_pool1_keys_do_not_collide_across_segments_and_channels():
     assert feat[1].tolist() == np.maximum(f[0], f[1]).tolist()
     ids = layers.group_ids(np.array([0, 1, 0]), np.array([1 << 20, 0, 1 << 20]), np.array([0, 0, 0]))
     assert ids[0] == ids[2] != ids[1]
+
+
+def test_run_on_the_sequential_graph_reference_gives_the_same_record():
+    cfg = TINY
+    qp = small_params(cfg)
+    b = random_beats(3, 1500, cfg)
+    assert_same_record(pipeline.run(cfg, qp, beats=b), pipeline.run(cfg, qp, beats=b,
+                                                                     reference_graph=True))
