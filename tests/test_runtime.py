@@ -167,3 +167,20 @@ def test_run_command_prints_the_golden_predictions(tmp_path, capsys):
         assert (int(r[0]), int(r[1]), int(r[2]), int(r[3])) == (
             p.seg, p.period, int((p.period + 1) * period_us), p.label)
         assert r[4] == str(p.logits.tolist())
+
+
+def test_golden_backend_streams_a_gap_beyond_the_beat_limit():
+    """A file gap of 2^32 + 12,345 us: the runtime's beats carry it in ADVANCE steps (one beat
+    could not: 2^32 looks like 0), the golden backend streams every period of the silence and
+    the second event lands in its exact period."""
+    cfg = get_config("tiny-32").replace(time_window_us=3_200_000)     # periods of 0.8 s
+    qp = quant.random_params(cfg, 2, classes=3)
+    t1 = (1 << 32) + 12_345
+    ev = E.concat(E.make_events([5], [5], [0], [1]), E.make_events([6], [5], [t1], [0]),
+                  E.advance(t1 + cfg.time_window_us))
+    preds = Runtime(cfg, qp, GoldenBackend(cfg, qp)).run(ev)
+    period = cfg.time_window_us // 4
+    assert [p.period for p in preds] == list(range((t1 + cfg.time_window_us) // period))
+    want = list(pipeline.stream(cfg, qp, events=ev))
+    assert [p.logits for p in preds] == [p.prediction.logits.tolist() for p in want]
+    assert [p.end_us for p in preds] == [p.end_us for p in want]
