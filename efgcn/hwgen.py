@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from efgcn import regmap
 from efgcn.config import EDGE_OFFSETS, N_SLOTS, SELF_SLOT, SYNC_LAYERS, Config
 from efgcn.nm_schedule import NO_READ, schedule as nm_schedule
 
@@ -27,6 +28,26 @@ def _packed_table(name: str, values: list[int], width: int) -> str:
     return (f"  // {name}[i] = {name}_W'({name} >> ({width}*i)), i = 0..{len(values) - 1}\n"
             f"  parameter logic [{total - 1}:0] {name} = {total}'h{word:0{(total + 3) // 4}x};\n"
             f"  parameter int {name}_W = {width};")
+
+
+def regmap_lines() -> list[str]:
+    """The register map's SV constants (efgcn.regmap), part of efgcn_cfg_pkg: word addresses
+    REG_<word>, the decode masks efgcn_axil_regs answers SLVERR from (bit w = word w),
+    counter indices CNT_<name> (the counters' LO/HI pairs are consecutive from REG_CNT_BASE),
+    CTRL bit positions."""
+    n = regmap.N_WORDS
+    lines = ["  // register map: efgcn.regmap (docs/rtl-interfaces.md \"Register map\")",
+             f"  parameter int REGMAP_ADDR_W = {regmap.REG_ADDR_W};",
+             f"  parameter logic [31:0] REGMAP_CORE_ID = 32'h{regmap.CORE_ID:08x};",
+             f"  parameter logic [{n - 1}:0] REGMAP_RD = {n}'h{regmap.read_mask():0{n // 4}x};",
+             f"  parameter logic [{n - 1}:0] REGMAP_WR = {n}'h{regmap.write_mask():0{n // 4}x};"]
+    lines += [f"  parameter int REG_{name} = {addr};" for name, addr in regmap.WORDS.items()]
+    lines += [f"  parameter int N_CNT = {len(regmap.COUNTERS)};",
+              f"  parameter int CNT_W = {regmap.COUNTER_WIDTH};",
+              f"  parameter int REG_CNT_BASE = {regmap.CNT_BASE};"]
+    lines += [f"  parameter int CNT_{name} = {i};" for i, name in enumerate(regmap.COUNTERS)]
+    lines += [f"  parameter int CTRL_{name} = {bit};" for name, bit in regmap.CTRL_BITS.items()]
+    return lines
 
 
 def package_text(cfg: Config) -> str:
@@ -70,6 +91,7 @@ def package_text(cfg: Config) -> str:
                   f'  parameter FM{b}_STYLE = "{fm["style"]}";']
     lines += [_packed_table("SLOT_DX", [dx for dx, _ in EDGE_OFFSETS], 3),
               _packed_table("SLOT_DY", [dy for _, dy in EDGE_OFFSETS], 3)]
+    lines += regmap_lines()
     nm = nm_schedule(cfg.ii)   # banked NM schedule of u_gg_edges (efgcn.nm_schedule)
     lines += [f"  parameter int NM_BANKS = {nm.banks};",
               f"  parameter int NM_BANK_A = {nm.a};",

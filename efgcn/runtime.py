@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 
+from efgcn import regmap
 from efgcn.config import Config
 from efgcn.golden import packing, pipeline, stream
 from efgcn.golden.quant import QuantParams
@@ -60,10 +61,14 @@ class PynqBackend:
     computed from the input with the golden input stage, so the caller must end a stream
     with ADVANCE/RESET beats that close its last period; polling costs one CPU core.
     Tested against a fake overlay with back-pressure (tests/test_runtime.py), never on a
-    board."""
+    board.
+
+    Registers (efgcn.regmap): the ID word is checked once (a bitstream with another register
+    map is refused); counters are read after a CTRL snapshot (LO, HI of one consistent set)
+    and differenced modulo 2^64. PYNQ's MMIO read returns the data only, not RRESP, so an
+    access the core answers with SLVERR (unmapped word, read-only write) reads as 0 here
+    unnoticed: every word this class touches is a mapped one."""
     name = "pynq"
-    REG_GRIDS_OUT = 0x07
-    REG_STATUS = 0x0F
 
     def __init__(self, cfg: Config, params: QuantParams, bitfile: str | None = None,
                  overlay=None, allocate=None, max_beats: int = 1 << 20,
@@ -75,15 +80,35 @@ class PynqBackend:
         self.timeout_s = timeout_s
         self.dma = overlay.axi_dma_0
         self.regs = overlay.efgcn_ip_wrap_0
+        core_id = self.read_reg(regmap.word("ID"))
+        if core_id != regmap.CORE_ID:
+            raise RuntimeError(f"pynq: the core's ID word is {core_id:#010x}, this runtime "
+                               f"speaks register map {regmap.CORE_ID:#010x} (rebuild the "
+                               f"bitstream or use a matching efgcn)")
 
     def read_reg(self, word: int) -> int:
         return int(self.regs.read(4 * word))
+
+    def write_reg(self, word: int, value: int) -> None:
+        self.regs.write(4 * word, int(value))
+
+    def read_counters(self) -> dict[str, int]:
+        """Every 64-bit status counter, from one CTRL snapshot (consistent with each other)."""
+        self.write_reg(regmap.word("CTRL"), 1 << regmap.CTRL_SNAPSHOT)
+        out = {}
+        for name in regmap.COUNTERS:
+            lo = self.read_reg(regmap.word(f"{name}_LO"))
+            out[name] = lo | self.read_reg(regmap.word(f"{name}_HI")) << 32
+        return out
+
+    def grids_out(self) -> int:
+        return self.read_counters()["GRIDS_OUT"]
 
     def process(self, beats: np.ndarray) -> list[np.ndarray]:
         import time
         beats = np.asarray(beats, dtype=np.uint64)
         expect = expected_grids(self.cfg, beats)
-        grids_before = self.read_reg(self.REG_GRIDS_OUT)
+        grids_before = self.grids_out()
         send, recv = self.dma.sendchannel, self.dma.recvchannel
         burst = 2 * self.cfg.dim(5)
         out: list[np.ndarray] = []
@@ -102,8 +127,8 @@ class PynqBackend:
             if time.monotonic() - last > self.timeout_s:
                 raise RuntimeError(
                     f"pynq: no progress for {self.timeout_s} s ({len(out)}/{expect} grids; "
-                    f"core status {self.read_reg(self.REG_STATUS):#x}, grids out "
-                    f"{self.read_reg(self.REG_GRIDS_OUT) - grids_before})")
+                    f"core status {self.read_reg(regmap.word('STATUS')):#x}, grids out "
+                    f"{regmap.counter_delta(self.grids_out(), grids_before)})")
 
         try:
             pump()
@@ -121,7 +146,7 @@ class PynqBackend:
         finally:
             if rbuf is not None:
                 _free(rbuf)
-        done = self.read_reg(self.REG_GRIDS_OUT) - grids_before
+        done = regmap.counter_delta(self.grids_out(), grids_before)
         if done != expect:
             raise RuntimeError(f"the core reports {done} grids, expected {expect}")
         return out

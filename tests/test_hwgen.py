@@ -1,4 +1,5 @@
-"""efgcn.hwgen: the conv2..5 weight ROM files decode back to the quantised parameters."""
+"""efgcn.hwgen: the conv2..5 weight ROM files decode back to the quantised parameters; the
+register map (efgcn.regmap) in efgcn_cfg_pkg and in docs/rtl-interfaces.md."""
 import numpy as np
 import pytest
 
@@ -50,3 +51,66 @@ def test_generate_writes_the_rom_for_the_configured_m(tmp_path):
         lp = qp.layers[layer - 1]
         w, b = _decode(text, lp.weight.shape[1], cfg.m(layer))
         assert np.array_equal(w, lp.weight) and np.array_equal(b, lp.bias)
+
+
+# ---- register map (efgcn.regmap -> efgcn_cfg_pkg) -------------------------------------------
+def _sv_params(text: str) -> dict[str, int]:
+    """`parameter int NAME = v;` and `parameter logic [..] NAME = W'hX;` of a package."""
+    import re
+    out = {}
+    for m in re.finditer(r"parameter (?:int|logic \[\d+:0\]) (\w+) = (?:(\d+)'h([0-9a-f]+)|(-?\d+));",
+                         text):
+        out[m.group(1)] = int(m.group(3), 16) if m.group(3) else int(m.group(4))
+    return out
+
+
+def test_cfg_package_carries_the_register_map(tmp_path):
+    from efgcn import regmap
+    pkg = generate(get_config("tiny-32"), tmp_path)[0]
+    p = _sv_params(pkg.read_text())
+    # spot values written down by hand from docs/rtl-interfaces.md (not from the table)
+    assert p["REGMAP_ADDR_W"] == 6 and p["REGMAP_CORE_ID"] == 0xEFC0_0002
+    assert (p["REG_ID"], p["REG_EVENTS_IN_LO"], p["REG_EVENTS_IN_HI"]) == (0x00, 0x02, 0x03)
+    assert (p["REG_GRIDS_OUT_LO"], p["REG_OVERRUN_OUT_HI"], p["REG_STATUS"], p["REG_CTRL"],
+            p["REG_CNT_PRESET_HI"]) == (0x0C, 0x19, 0x1B, 0x1C, 0x1E)
+    assert p["REGMAP_RD"] == (1 << 0x1F) - 1                # words 0x00..0x1E, nothing above
+    assert p["REGMAP_WR"] == 0b111 << 0x1C                  # CTRL, CNT_PRESET_LO/HI only
+    assert (p["N_CNT"], p["CNT_W"], p["REG_CNT_BASE"]) == (12, 64, 2)
+    assert (p["CTRL_CLEAR_OVERRUN_FLAGS"], p["CTRL_SNAPSHOT"], p["CTRL_CLEAR_COUNTERS"],
+            p["CTRL_PRESET_COUNTERS"]) == (0, 1, 2, 3)
+    # and every word and counter of the table, nothing else
+    assert {k[4:]: v for k, v in p.items() if k.startswith("REG_") and k != "REG_CNT_BASE"} \
+        == regmap.WORDS
+    assert [k[4:] for k in sorted((k for k in p if k.startswith("CNT_") and k != "CNT_W"),
+                                  key=p.get)] == list(regmap.COUNTERS)
+    for name in regmap.COUNTERS:       # the RTL's counter decode: LO/HI pairs in CNT_ order
+        assert p[f"REG_{name}_LO"] == p["REG_CNT_BASE"] + 2 * p[f"CNT_{name}"]
+        assert p[f"REG_{name}_HI"] == p[f"REG_{name}_LO"] + 1
+
+
+def test_register_map_is_in_every_configuration_package():
+    from efgcn.config import PRESETS
+    from efgcn.hwgen import package_text, regmap_lines
+    want = regmap_lines()
+    for name, cfg in PRESETS.items():
+        lines = package_text(cfg).splitlines()
+        i = lines.index(want[0])
+        assert lines[i:i + len(want)] == want, name
+
+
+def test_docs_register_table_is_the_generated_one():
+    """docs/rtl-interfaces.md holds efgcn.regmap.markdown_table() verbatim."""
+    from pathlib import Path
+    from efgcn import regmap
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "rtl-interfaces.md").read_text()
+    assert regmap.markdown_table() in doc, \
+        "docs/rtl-interfaces.md: paste efgcn.regmap.markdown_table() as the register table"
+
+
+def test_counters_do_not_wrap_in_years():
+    """64-bit counters at one count per cycle of a 250 MHz clock (faster than any event
+    rate the core takes: 13.3 M/s at II = 15, 50 M/s at II = 4)."""
+    from efgcn import regmap
+    year = 365.25 * 24 * 3600
+    assert regmap.COUNTER_MOD / 250e6 / year > 2000
+    assert regmap.COUNTER_MOD / 50e6 / year > 10000

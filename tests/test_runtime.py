@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from efgcn import events as E
+from efgcn import regmap
 from efgcn.bench import synthetic_events
 from efgcn.config import get_config
 from efgcn.golden import packing, pipeline, quant
@@ -20,7 +21,12 @@ class FakeOverlay:
     has not taken (no output buffering: the strictest core the contract allows). Which input
     beat finishes which grid comes from the golden input stage (token `src`); the grid
     contents from the golden pipeline on the input seen so far. A `wait()` that cannot
-    finish is a hang on the board, so it raises here."""
+    finish is a hang on the board, so it raises here.
+
+    Registers as efgcn.regmap defines them: ID, STATUS, CTRL and the 64-bit counters behind
+    a snapshot shadow (LO/HI words read the values of the last CTRL snapshot). GRIDS_OUT
+    starts at `grids_start` (what CTRL preset would load) and wraps modulo 2^64. Every
+    other access raises: the core would answer SLVERR, which PYNQ's MMIO does not show."""
 
     class _Chan:
         def __init__(self, fake, kind):
@@ -39,8 +45,11 @@ class FakeOverlay:
             if not self.idle:
                 raise RuntimeError(f"fake DMA: {self.kind} would hang (core back-pressure)")
 
-    def __init__(self, cfg, params):
+    def __init__(self, cfg, params, grids_start=0, core_id=regmap.CORE_ID):
         self.cfg, self.params = cfg, params
+        self.grids_start, self.core_id = grids_start, core_id
+        self.shadow = {k: 0 for k in regmap.COUNTERS}
+        self.snapshots = 0
         self.known = np.zeros(0, np.uint64)       # every input beat handed to MM2S so far
         self.consumed = 0                         # beats the core has taken
         self.taken = 0                            # grids S2MM has taken
@@ -90,9 +99,28 @@ class FakeOverlay:
             if not moved:
                 return
 
+    def live(self):
+        return {k: (self.grids_start + self.taken) % regmap.COUNTER_MOD if k == "GRIDS_OUT"
+                else 0 for k in regmap.COUNTERS}
+
+    def write(self, offset, value):
+        assert offset % 4 == 0 and regmap.writable(offset // 4), f"write of {offset:#x}: SLVERR"
+        if offset // 4 == regmap.word("CTRL") and value >> regmap.CTRL_SNAPSHOT & 1:
+            self.advance()
+            self.shadow = self.live()
+            self.snapshots += 1
+
     def read(self, offset):
-        assert offset in (4 * PynqBackend.REG_GRIDS_OUT, 4 * PynqBackend.REG_STATUS)
-        return self.taken if offset == 4 * PynqBackend.REG_GRIDS_OUT else 0
+        word = offset // 4
+        assert offset % 4 == 0 and regmap.readable(word), f"read of {offset:#x}: SLVERR"
+        if word == regmap.word("ID"):
+            return self.core_id
+        for k in regmap.COUNTERS:
+            if word in (regmap.word(f"{k}_LO"), regmap.word(f"{k}_HI")):
+                return self.shadow[k] >> (32 if word == regmap.word(f"{k}_HI") else 0) \
+                    & 0xFFFF_FFFF
+        assert word == regmap.word("STATUS"), f"the runtime reads word {word:#x}"
+        return 0
 
 
 def stream(seed=0):
@@ -118,15 +146,41 @@ def _alloc(shape, dtype):
     return np.zeros(shape, dtype)
 
 
-def test_pynq_backend_on_a_fake_overlay_matches_golden():
+@pytest.mark.parametrize("grids_start", [0, (1 << 32) - 2, (1 << 64) - 3])
+def test_pynq_backend_on_a_fake_overlay_matches_golden(grids_start):
+    """Also with GRIDS_OUT just below 2^32 (the HI word moves) and just below 2^64 (the
+    counter wraps during the run: the runtime differences modulo 2^64)."""
     qp = quant.random_params(CFG, 5)
     ev = stream(3)
-    fake = FakeOverlay(CFG, qp)
+    fake = FakeOverlay(CFG, qp, grids_start=grids_start)
     pynq = PynqBackend(CFG, qp, overlay=fake, allocate=_alloc, max_beats=1000)
     got = Runtime(CFG, qp, pynq).run(ev)
     want = Runtime(CFG, qp, GoldenBackend(CFG, qp)).run(ev)
     assert got == want and len(fake.sent) == -(-len(ev) // 1000)
     assert len(got) > 4 and fake.taken == len(got)
+    assert fake.snapshots >= 2
+    assert pynq.read_counters()["GRIDS_OUT"] == (grids_start + len(got)) % (1 << 64)
+
+
+def test_pynq_backend_needs_the_snapshot_and_the_modulo():
+    """The fake can fail: without a snapshot the shadow never moves, and a plain difference
+    across the 2^64 wrap is negative."""
+    qp = quant.random_params(CFG, 5)
+    fake = FakeOverlay(CFG, qp, grids_start=(1 << 64) - 1)
+    fake.taken = 2
+    lo, hi = (fake.read(4 * regmap.word(f"GRIDS_OUT_{h}")) for h in ("LO", "HI"))
+    assert (lo, hi) == (0, 0)                                   # no snapshot yet
+    pynq = PynqBackend(CFG, qp, overlay=fake, allocate=_alloc)
+    after = pynq.read_counters()["GRIDS_OUT"]
+    assert after == 1 and after - ((1 << 64) - 1) < 0
+    assert regmap.counter_delta(after, (1 << 64) - 1) == 2
+
+
+def test_pynq_backend_refuses_another_register_map():
+    qp = quant.random_params(CFG, 5)
+    with pytest.raises(RuntimeError, match="register map"):
+        PynqBackend(CFG, qp, overlay=FakeOverlay(CFG, qp, core_id=0xEFC0_0001),
+                    allocate=_alloc)
 
 
 def test_send_then_receive_would_hang_on_the_fake():

@@ -335,12 +335,16 @@ def _ports(path: Path, module: str) -> list[tuple[str, str]]:
                       head)
 
 
-def test_wrapper_is_verilog_2001_and_lints():
+def test_wrapper_is_verilog_2001_and_lints(tmp_path):
     """Pitfall 19: the module-reference top must be plain Verilog. Verilator parses the wrapper
-    as IEEE 1364-2001 and lints it -Wall with efgcn_axil_regs and the efgcn_top port stub."""
+    as IEEE 1364-2001 and lints it -Wall with efgcn_axil_regs (and the generated efgcn_cfg_pkg
+    it takes the register map from) and the efgcn_top port stub."""
+    from efgcn.config import get_config
+    from efgcn.hwgen import generate
     vl = _verilator()
     wrap = ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"
-    sv = [ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv", VIVADO / "stubs" / "efgcn_top_stub.sv"]
+    sv = [*generate(get_config("tiny-32"), tmp_path), ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv",
+          VIVADO / "stubs" / "efgcn_top_stub.sv"]
     cmd = [vl, "--lint-only", "-Wall", "+1364-2001ext+v", "--top-module", "efgcn_ip_wrap"]
     res = subprocess.run(cmd + [str(f) for f in sv] + [str(wrap)], capture_output=True,
                          text=True, timeout=300)

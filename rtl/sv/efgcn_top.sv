@@ -32,19 +32,23 @@
 // of their own (each block is cleared before it is written again).
 //
 // Register port: word address reg_addr_i; reg_rd_i -> reg_rdata_o the next cycle; reg_wr_i
-// with reg_wdata_i writes. Map (docs/rtl-interfaces.md):
-//   0x00 ID 0xEFC0_0001          0x01 CONFIG {BETA_W[3:0], II[7:0], DIM5[11:0], 8'b0}
-//   0x02 EVENTS_IN               0x03 REFUSED_MALFORMED   0x04 REFUSED_SENSOR
-//   0x05 REFUSED_BACKWARDS       0x06 CHANNELS_CLOSED     0x07 GRIDS_OUT   0x08 RESETS
-//   0x09 OVERRUN_FLAGS (sticky; bit l-2 = conv l late, bit 4 = output; CTRL bit 0 clears)
-//   0x0A..0x0E OVERRUN_CONV2..5, OVERRUN_OUT (closes that had to wait, 32-bit counts)
-//   0x0F STATUS: bit 0 idle (nothing in flight: every stream and channel handshake quiet,
+// with reg_wdata_i writes. The map is efgcn.regmap (REG_*, CNT_*, CTRL_* of efgcn_cfg_pkg;
+// table in docs/rtl-interfaces.md); efgcn_axil_regs answers SLVERR outside it:
+//   ID, CONFIG {BETA_W[3:0], II[7:0], DIM5[11:0], 8'b0};
+//   12 status counters, 64-bit, LO/HI word pairs from REG_CNT_BASE in CNT_* order: EVENTS_IN,
+//        REFUSED_MALFORMED/SENSOR/BACKWARDS, CHANNELS_CLOSED, GRIDS_OUT, RESETS,
+//        OVERRUN_CONV2..5, OVERRUN_OUT (closes that had to wait). The words read a shadow
+//        that CTRL_SNAPSHOT fills from all live counters in one edge;
+//   OVERRUN_FLAGS (sticky; bit l-2 = conv l late, bit 4 = output; CTRL bit 0 clears);
+//   STATUS: bit 0 idle (nothing in flight: every stream and channel handshake quiet,
 //        no sweep running, the output drained, and no input beat taken for IDLE_QUIET
 //        cycles, which covers the event half's internal latency and its NM clear after a
 //        RESET), bit 1 input back-pressured (s_axis_tready low), bit 2 internal error
 //        (sticky: a feature memory accessed during its reset clear, or a pool2/final-pool
-//        group that did not start on an output-period boundary; never expected)
-//   0x10 CTRL (write): bit 0 clears OVERRUN_FLAGS.   Other addresses read 0.
+//        group that did not start on an output-period boundary; never expected);
+//   CTRL (write only, reads 0): CLEAR_OVERRUN_FLAGS, SNAPSHOT, CLEAR_COUNTERS (live and
+//        shadow to 0), PRESET_COUNTERS (live and shadow to CNT_PRESET);
+//   CNT_PRESET_LO/HI (read/write). Unmapped words read 0.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -92,6 +96,8 @@ module efgcn_top
     if (SIZE3 != SIZE2 || SIZE5 != SIZE4 || SIZE2 != 2 * SIZE4 || SIZE5 != 4 * P_OUT)
       $fatal(1, "efgcn_top: graph sizes %0d/%0d/%0d/%0d, P_OUT %0d are inconsistent (%m)",
              SIZE2, SIZE3, SIZE4, SIZE5, P_OUT);
+    if (REGMAP_ADDR_W != 6 || CNT_W != 64 || REG_CNT_BASE % 2 != 0)
+      $fatal(1, "efgcn_top: register map (efgcn.regmap) does not fit the 6-bit port (%m)");
   end
 
   // ==== event half ===========================================================================
@@ -691,23 +697,62 @@ module efgcn_top
   );
 
   // ==== status ===============================================================================
-  // Sticky overrun flags: set when a counter moves, cleared by CTRL bit 0 (a move in the same
-  // cycle wins over the clear, so no overrun is ever hidden).
-  logic [159:0] ovr_last_q;
-  logic [4:0]   ovr_flags_q;
-  logic         ctrl_clear;
+  // Counters (efgcn.regmap): the blocks' own 32-bit counters are only event sources here.
+  // Each moves by at most one per cycle, so its bit 0 toggles exactly when it counts: inc[k]
+  // is that toggle, and the 64-bit counter cnt_q (never wraps: 2^64 cycles at 250 MHz is
+  // 2,300 years) counts it. The register words read the shadow snap_q.
+  logic [N_CNT-1:0]       cnt_src, cnt_lsb_q, inc;
+  logic [CNT_W*N_CNT-1:0] cnt_q, snap_q;
+  logic [CNT_W-1:0]       preset_q, cnt_load;
+  logic [4:0]             ovr_flags_q;
+  logic                   ctrl_wr, ctrl_clr_ovr, ctrl_snap, ctrl_clr, ctrl_preset;
 
-  assign ctrl_clear = reg_wr_i && (reg_addr_i == 6'h10) && reg_wdata_i[0];
+  assign cnt_src[CNT_EVENTS_IN]         = cnt_events[0];
+  assign cnt_src[CNT_REFUSED_MALFORMED] = cnt_ref_mal[0];
+  assign cnt_src[CNT_REFUSED_SENSOR]    = cnt_ref_sen[0];
+  assign cnt_src[CNT_REFUSED_BACKWARDS] = cnt_ref_bwd[0];
+  assign cnt_src[CNT_CHANNELS_CLOSED]   = cnt_closes[0];
+  assign cnt_src[CNT_GRIDS_OUT]         = cnt_grids[0];
+  assign cnt_src[CNT_RESETS]            = cnt_resets[0];
+  assign cnt_src[CNT_OVERRUN_CONV2]     = fm_ovr1[0];
+  assign cnt_src[CNT_OVERRUN_CONV3]     = fm_ovr2[0];
+  assign cnt_src[CNT_OVERRUN_CONV4]     = fm_ovr3[0];
+  assign cnt_src[CNT_OVERRUN_CONV5]     = fm_ovr4[0];
+  assign cnt_src[CNT_OVERRUN_OUT]       = fm_ovr5[0];
+  assign inc = cnt_src ^ cnt_lsb_q;
 
+  assign ctrl_wr      = reg_wr_i && (reg_addr_i == 6'(REG_CTRL));
+  assign ctrl_clr_ovr = ctrl_wr && reg_wdata_i[CTRL_CLEAR_OVERRUN_FLAGS];
+  assign ctrl_snap    = ctrl_wr && reg_wdata_i[CTRL_SNAPSHOT];
+  assign ctrl_clr     = ctrl_wr && reg_wdata_i[CTRL_CLEAR_COUNTERS];
+  assign ctrl_preset  = ctrl_wr && reg_wdata_i[CTRL_PRESET_COUNTERS];
+  assign cnt_load     = ctrl_preset ? preset_q : '0;   // preset wins over clear
+
+  // A clear/preset keeps that cycle's increment (counted after it); a snapshot in the same
+  // write takes the values before it. Sticky overrun flags: set by an increment, cleared by
+  // CTRL bit 0 (an increment in the same cycle wins, so no overrun is ever hidden).
   always_ff @(posedge clk_i) begin
     if (rst_i) begin
+      cnt_lsb_q   <= '0;
+      cnt_q       <= '0;
+      snap_q      <= '0;
+      preset_q    <= '0;
       ovr_flags_q <= '0;
-      ovr_last_q  <= '0;
     end else begin
-      ovr_last_q <= fm_ovr;
+      cnt_lsb_q <= cnt_src;
+      for (int k = 0; k < N_CNT; k++) begin
+        if (ctrl_clr || ctrl_preset)
+          cnt_q[CNT_W*k +: CNT_W] <= cnt_load + CNT_W'(inc[k]);
+        else
+          cnt_q[CNT_W*k +: CNT_W] <= cnt_q[CNT_W*k +: CNT_W] + CNT_W'(inc[k]);
+        if (ctrl_snap)                     snap_q[CNT_W*k +: CNT_W] <= cnt_q[CNT_W*k +: CNT_W];
+        else if (ctrl_clr || ctrl_preset)  snap_q[CNT_W*k +: CNT_W] <= cnt_load;
+      end
+      if (reg_wr_i && reg_addr_i == 6'(REG_CNT_PRESET_LO)) preset_q[31:0]  <= reg_wdata_i;
+      if (reg_wr_i && reg_addr_i == 6'(REG_CNT_PRESET_HI)) preset_q[63:32] <= reg_wdata_i;
       for (int n = 0; n < 5; n++) begin
-        if (fm_ovr[32*n +: 32] != ovr_last_q[32*n +: 32]) ovr_flags_q[n] <= 1'b1;
-        else if (ctrl_clear)                               ovr_flags_q[n] <= 1'b0;
+        if (inc[CNT_OVERRUN_CONV2 + n]) ovr_flags_q[n] <= 1'b1;
+        else if (ctrl_clr_ovr)         ovr_flags_q[n] <= 1'b0;
       end
     end
   end
@@ -735,30 +780,27 @@ module efgcn_top
   end
 
   // ---- register read -------------------------------------------------------------------------
-  localparam logic [31:0] CORE_ID = 32'hEFC0_0001;
   localparam logic [31:0] CONFIG_WORD = {4'(BETA_W), 8'(II), 12'(DIM5), 8'd0};
+  localparam logic [5:0]  CNT_LO = 6'(REG_CNT_BASE);
+  localparam logic [5:0]  CNT_HI = 6'(REG_CNT_BASE + 2 * N_CNT);   // first word after
   logic [31:0] rdata_q, rmux;
+  logic [5:0]  cnt_word;                                          // word - REG_CNT_BASE
+  logic [CNT_W-1:0] cnt_sel;
+
+  assign cnt_word = reg_addr_i - CNT_LO;
+  assign cnt_sel  = snap_q[CNT_W * 32'(cnt_word[5:1]) +: CNT_W];
 
   always_comb begin
-    unique case (reg_addr_i)
-      6'h00:   rmux = CORE_ID;
-      6'h01:   rmux = CONFIG_WORD;
-      6'h02:   rmux = cnt_events;
-      6'h03:   rmux = cnt_ref_mal;
-      6'h04:   rmux = cnt_ref_sen;
-      6'h05:   rmux = cnt_ref_bwd;
-      6'h06:   rmux = cnt_closes;
-      6'h07:   rmux = cnt_grids;
-      6'h08:   rmux = cnt_resets;
-      6'h09:   rmux = {27'd0, ovr_flags_q};
-      6'h0A:   rmux = fm_ovr1;
-      6'h0B:   rmux = fm_ovr2;
-      6'h0C:   rmux = fm_ovr3;
-      6'h0D:   rmux = fm_ovr4;
-      6'h0E:   rmux = fm_ovr5;
-      6'h0F:   rmux = {29'd0, err_q, !s_axis_tready, quiet_q == QW'(IDLE_QUIET)};
-      default: rmux = 32'd0;
-    endcase
+    if (reg_addr_i >= CNT_LO && reg_addr_i < CNT_HI)
+      rmux = cnt_word[0] ? cnt_sel[63:32] : cnt_sel[31:0];
+    else if (reg_addr_i == 6'(REG_ID))            rmux = REGMAP_CORE_ID;
+    else if (reg_addr_i == 6'(REG_CONFIG))        rmux = CONFIG_WORD;
+    else if (reg_addr_i == 6'(REG_OVERRUN_FLAGS)) rmux = {27'd0, ovr_flags_q};
+    else if (reg_addr_i == 6'(REG_STATUS))
+      rmux = {29'd0, err_q, !s_axis_tready, quiet_q == QW'(IDLE_QUIET)};
+    else if (reg_addr_i == 6'(REG_CNT_PRESET_LO)) rmux = preset_q[31:0];
+    else if (reg_addr_i == 6'(REG_CNT_PRESET_HI)) rmux = preset_q[63:32];
+    else                                          rmux = 32'd0;   // CTRL, unmapped
   end
 
   always_ff @(posedge clk_i) begin
@@ -769,7 +811,9 @@ module efgcn_top
   assign reg_rdata_o = rdata_q;
 
   logic unused_ok;
-  assign unused_ok = ^{reg_wdata_i[31:1], fm2_prd, fm4_prd, fm5_prev, fm1_ovf, fm2_ovf,
+  assign unused_ok = ^{cnt_events[31:1], cnt_ref_mal[31:1], cnt_ref_sen[31:1],
+                       cnt_ref_bwd[31:1], cnt_closes[31:1], cnt_resets[31:1], cnt_grids[31:1],
+                       fm_ovr, fm2_prd, fm4_prd, fm5_prev, fm1_ovf, fm2_ovf,
                        fm3_ovf, fm4_ovf, fm5_ovf, fm5_chf, fm5_rows, pf_rows, pf_open,
                        pf_ofirst};
 

@@ -13,7 +13,8 @@
 //   s_axis   event beats in (64-bit, from the AXI DMA MM2S stream; no TKEEP/TLAST used)
 //   m_axis   output grids (64-bit, TLAST ends each grid's burst; TKEEP all ones; to S2MM)
 //   s_axil   status/control registers (AXI4-Lite, 32-bit data, 4 KiB window; the 64-word
-//            register map of docs/rtl-interfaces.md repeats through the window)
+//            register map of docs/rtl-interfaces.md at its start, SLVERR for unmapped
+//            words, read-only writes and everything above the map)
 // No FREQ_HZ is set on aclk: IP integrator propagates it from the PS clock, and a fixed
 // value here would clash with the PS's actual frequency at validate_bd_design.
 `resetall

@@ -1,16 +1,21 @@
 """cocotb tests for rtl/sv/efgcn_axil_regs.sv; the pytest entry and sim_args() are at the bottom.
 
-The simulation top is tb/cocotb/hdl/efgcn_axil_regs_tb.sv: the bridge in front of a model of
-efgcn_top's register port (64 words, word 0 the read-only ID, read data valid only the cycle
-after reg_rd, poison otherwise). A monitor watches the register port every cycle (sampled at
-the falling edge, where the inputs driven after the rising edge have settled) and checks:
+The simulation top is tb/cocotb/hdl/efgcn_axil_regs_tb.sv: the bridge (with the real register
+map's decode masks, REGMAP_RD/REGMAP_WR of the generated efgcn_cfg_pkg) in front of a model
+of efgcn_top's register port (64 words, word 0 the read-only ID, read data valid only the
+cycle after reg_rd, poison otherwise). The model answers every word; which accesses pass is
+the bridge's decision, and the test takes the map from efgcn.regmap. A monitor watches the
+register port every cycle (sampled at the falling edge, where the inputs driven after the
+rising edge have settled) and checks:
 
 * reg_rd and reg_wr never in the same cycle;
-* the register writes are exactly the AXI writes with a strobe, in order, with the address's
-  word bits and the unstrobed bytes zeroed; no write for wstrb = 0;
-* exactly one register read per AXI read, and every R beat carries the model's word at the
-  time of its register read;
-* all responses OKAY.
+* the register writes are exactly the AXI writes with a strobe to a writable word, in order,
+  with the address's word bits and the unstrobed bytes zeroed; no write for wstrb = 0;
+* exactly one register read per AXI read of a mapped word, and every such R beat carries the
+  model's word at the time of its register read, with OKAY;
+* SLVERR, and no register access, for everything else: a read of an unmapped word (rdata 0),
+  a write of an unmapped or read-only word, and any address above the 64-word map in the
+  4 KiB window (no aliasing).
 
 Traffic: cocotbext-axi's AxiLiteMaster with pause generators on all five channels (AW/W skew,
 B/R back-pressure), plus pin-level tests for the orderings a BFM does not produce (W long
@@ -32,9 +37,17 @@ from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
 from efgcn_tb.clock import TB  # noqa: E402
 
-ID = 0xEFC0_0001
-N_WORDS = 64
-OKAY = 0
+from efgcn import regmap  # noqa: E402
+
+ID = 0xEFC0_0001                  # the tb model's word 0 (not the core's id)
+N_WORDS = regmap.N_WORDS
+OKAY, SLVERR = 0, 2
+READABLE = [w for w in range(N_WORDS) if regmap.readable(w)]
+WRITABLE = [w for w in range(N_WORDS) if regmap.writable(w)]
+UNMAPPED = [w for w in range(N_WORDS) if not regmap.readable(w)]
+RO = [w for w in READABLE if w not in WRITABLE]
+RW = [w for w in WRITABLE if regmap.WORDS.get("CTRL") != w]   # read/write words (not CTRL)
+WR_A, WR_B = RW[0], RW[-1]        # two of them for the pin tests
 
 
 def initial_word(i: int) -> int:
@@ -85,9 +98,17 @@ class RegsTB(TB):
                 self.n_reg_reads += 1
 
     def addr(self, word: int, byte: int = 0) -> int:
-        """A byte address of `word`, with random bits above the 256-byte map (they alias)."""
-        hi = self.rng.getrandbits(self.addr_w - 8) << 8 if self.addr_w > 8 else 0
-        return hi | (word << 2) | byte
+        """The byte address of `word` (inside the 256-byte map)."""
+        return (word << 2) | byte
+
+    def addr_above(self, word: int) -> int:
+        """An address of the window above the map (random non-zero upper bits) whose low
+        bits are `word`: SLVERR, never an alias of `word`."""
+        assert self.addr_w > 8
+        hi = 0
+        while hi == 0:
+            hi = self.rng.getrandbits(self.addr_w - 8)
+        return hi << 8 | (word << 2)
 
     def idle_inputs(self) -> None:
         dut = self.dut
@@ -127,33 +148,71 @@ async def read_word(tb: RegsTB, word: int) -> int:
     return int.from_bytes(resp.data, "little")
 
 
+async def read_err(tb: RegsTB, addr: int) -> None:
+    """A read that must answer SLVERR with data 0 and not reach the register port."""
+    n = tb.n_reg_reads
+    resp = await tb.master.read(addr, 4)
+    got = int.from_bytes(resp.data, "little")
+    assert resp.resp == SLVERR and got == 0, f"read of 0x{addr:x}: resp {resp.resp}, 0x{got:08x}"
+    assert tb.n_reg_reads == n, f"read of 0x{addr:x} reached the register port"
+
+
+def test_the_map_has_every_kind_of_word():
+    """The cases below are meaningful only if the map has RO, writable and unmapped words."""
+    assert RO and WRITABLE and UNMAPPED and 0 in RO and N_WORDS - 1 in UNMAPPED
+
+
 @cocotb.test
 async def regs_id_and_reset_values(dut):
-    """Every word reads its reset value (word 0 the ID); the read of the ID is stable."""
+    """Every mapped word reads its reset value (word 0 the ID) with OKAY; every unmapped one
+    answers SLVERR with 0, without a register read."""
     tb = await new_master_tb(dut)
     for word in range(N_WORDS):
-        got = await read_word(tb, word)
-        assert got == initial_word(word), f"word {word}: 0x{got:08x}"
-    assert tb.n_reg_reads == N_WORDS and not tb.reg_writes
+        if word in READABLE:
+            got = await read_word(tb, word)
+            assert got == initial_word(word), f"word {word}: 0x{got:08x}"
+        else:
+            await read_err(tb, tb.addr(word))
+    assert tb.n_reg_reads == len(READABLE) and not tb.reg_writes
 
 
 @cocotb.test
 @cocotb.parametrize(aw=["none", "random"], w=["none", "long"], b=["none", "random"])
 async def regs_write_read_back(dut, aw, w, b):
-    """Write every word once with random data, read all back; word 0 ignores writes."""
+    """Write every word once with random data: writable words answer OKAY and are written,
+    read-only and unmapped ones answer SLVERR and are not; read all back."""
     tb = await new_master_tb(dut, aw=aw, w=w, b=b, ar="random", r="cycle")
     sent = []
     for word in tb.rng.sample(range(N_WORDS), N_WORDS):
         data = tb.rng.getrandbits(32)
         resp = await tb.master.write(tb.addr(word), data.to_bytes(4, "little"))
-        assert resp.resp == OKAY
-        sent.append((word, data))
-    assert tb.reg_writes == sent, "register writes differ from the AXI writes"
-    for word in range(N_WORDS):
-        want = ID if word == 0 else dict(sent)[word]
+        assert resp.resp == (OKAY if word in WRITABLE else SLVERR), f"word {word}: {resp.resp}"
+        if word in WRITABLE:
+            sent.append((word, data))
+    assert tb.reg_writes == sent, "register writes differ from the writable AXI writes"
+    for word in READABLE:
+        want = dict(sent).get(word, initial_word(word))
         got = await read_word(tb, word)
         assert got == want, f"word {word}: 0x{got:08x}, want 0x{want:08x}"
-    assert tb.n_reg_reads == N_WORDS
+    assert tb.n_reg_reads == len(READABLE)
+
+
+@cocotb.test
+async def regs_no_aliasing_above_the_map(dut):
+    """ADDR_W > 8: every address above the 64-word map answers SLVERR (read 0, write
+    ignored), also where its low bits name a mapped, writable word."""
+    tb = await new_master_tb(dut)
+    if tb.addr_w <= 8:
+        return
+    for word in [0, *WRITABLE, *tb.rng.sample(READABLE, 4), UNMAPPED[0]]:
+        await read_err(tb, tb.addr_above(word))
+        resp = await tb.master.write(tb.addr_above(word), (0x1234_5678).to_bytes(4, "little"))
+        assert resp.resp == SLVERR, f"write above the map (word {word}): {resp.resp}"
+    await read_err(tb, (1 << tb.addr_w) - 4)          # the last word of the window
+    assert not tb.reg_writes and tb.n_reg_reads == 0
+    for word in WRITABLE:                             # the words themselves are untouched
+        if word in READABLE:
+            assert await read_word(tb, word) == initial_word(word)
 
 
 @cocotb.test
@@ -163,7 +222,8 @@ async def regs_concurrent_traffic(dut, stall):
     sees each write once, in order; each R beat has the word as it was at its register read."""
     tb = await new_master_tb(dut, aw=stall, w="random" if stall != "none" else "none",
                              b=stall, ar=stall, r="random" if stall != "none" else "none")
-    words = [1, 2, 3, 17, 33, 62, 63, 0]  # a few hot words, so reads and writes collide
+    # hot words, so reads and writes collide: writable ones, a read-only one, unmapped ones
+    words = [*WRITABLE, *WRITABLE, RO[0], RO[-1], UNMAPPED[0], UNMAPPED[-1]]
     writes, reads = [], []
     for _ in range(120):
         word = tb.rng.choice(words)
@@ -175,31 +235,37 @@ async def regs_concurrent_traffic(dut, stall):
             reads.append((word, tb.master.init_read(tb.addr(word), 4)))
     for _, ev in writes + reads:
         await ev.wait()
-    for _, ev in writes:
-        assert ev.data.resp == OKAY
-    assert tb.reg_writes == [wd for wd, _ in writes], "register writes differ from AXI writes"
-    assert tb.n_reg_reads == len(reads), f"{tb.n_reg_reads} register reads for {len(reads)}"
-    for word, ev in reads:  # reads complete in order, one register read each
+    for (word, _), ev in writes:
+        assert ev.data.resp == (OKAY if word in WRITABLE else SLVERR), f"write of word {word}"
+    assert tb.reg_writes == [wd for wd, _ in writes if wd[0] in WRITABLE], \
+        "register writes differ from the writable AXI writes"
+    n_mapped = sum(word in READABLE for word, _ in reads)
+    assert tb.n_reg_reads == n_mapped, f"{tb.n_reg_reads} register reads for {n_mapped}"
+    for word, ev in reads:  # reads complete in order, one register read each mapped one
         got = int.from_bytes(ev.data.data, "little")
+        if word not in READABLE:
+            assert ev.data.resp == SLVERR and got == 0, f"read of unmapped word {word}"
+            continue
         reg_word, want = tb.reg_reads.popleft()
         assert ev.data.resp == OKAY
         assert reg_word == word, f"read of word {word} went to word {reg_word}"
         assert got == want, f"word {word}: read 0x{got:08x}, the register held 0x{want:08x}"
-    assert len(tb.reg_writes) > 30 and len(reads) > 30
+    assert len(tb.reg_writes) > 20 and n_mapped > 20
 
 
 @cocotb.test
 async def regs_byte_strobes(dut):
     """Partial writes: the strobed bytes land, the others are written as zero."""
     tb = await new_master_tb(dut)
+    w = WR_A
     for byte in range(4):
         for length in range(1, 5 - byte):
             payload = bytes(tb.rng.getrandbits(8) for _ in range(length))
-            await tb.master.write(tb.addr(5, byte), payload)
+            await tb.master.write(tb.addr(w, byte), payload)
             word, data = tb.reg_writes[-1]
             want = int.from_bytes(payload, "little") << (8 * byte)
-            assert word == 5 and data == want, f"byte {byte} len {length}: 0x{data:08x}"
-            assert await read_word(tb, 5) == want
+            assert word == w and data == want, f"byte {byte} len {length}: 0x{data:08x}"
+            assert await read_word(tb, w) == want
 
 
 # ---- pin-level tests ---------------------------------------------------------------------
@@ -244,7 +310,7 @@ async def pins_w_before_aw_and_held_b(dut):
         o = await p.cycle()
         assert o["bvalid"] == 0 and o["wready"] == 0
     assert not tb.reg_writes, "a write was issued without its address"
-    o = await p.cycle(awvalid=1, awaddr=tb.addr(9))
+    o = await p.cycle(awvalid=1, awaddr=tb.addr(WR_A))
     assert o["awready"] == 1
     await p.cycle(awvalid=0)
     for _ in range(3):
@@ -252,20 +318,20 @@ async def pins_w_before_aw_and_held_b(dut):
         if o["bvalid"]:
             break
     assert o["bvalid"] == 1 and o["bresp"] == OKAY
-    assert tb.reg_writes == [(9, 0x1111_2222)]
+    assert tb.reg_writes == [(WR_A, 0x1111_2222)]
     # a second write arrives while B is held: accepted, not issued
-    await p.cycle(awvalid=1, awaddr=tb.addr(10), wvalid=1, wdata=0x3333_4444, wstrb=0xF)
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_B), wvalid=1, wdata=0x3333_4444, wstrb=0xF)
     await p.cycle(awvalid=0, wvalid=0)
     for _ in range(10):
         o = await p.cycle()
         assert o["bvalid"] == 1 and o["awready"] == 0 and o["wready"] == 0
-    assert tb.reg_writes == [(9, 0x1111_2222)], "second write issued while B was held"
+    assert tb.reg_writes == [(WR_A, 0x1111_2222)], "second write issued while B was held"
     await p.cycle(bready=1)                         # first B taken at this edge
     seen_second = False
     for _ in range(4):
         o = await p.cycle(bready=0)
         seen_second |= bool(o["bvalid"])
-    assert seen_second and tb.reg_writes == [(9, 0x1111_2222), (10, 0x3333_4444)]
+    assert seen_second and tb.reg_writes == [(WR_A, 0x1111_2222), (WR_B, 0x3333_4444)]
     await p.cycle(bready=1)
     o = await p.cycle(bready=0)
     assert o["bvalid"] == 0
@@ -276,7 +342,7 @@ async def pins_w_before_aw_and_held_b(dut):
 async def pins_aw_before_w_and_zero_strobe(dut):
     """AW long before W; a write with wstrb = 0 is answered OKAY and writes nothing."""
     tb, p = await new_pin_tb(dut)
-    await p.cycle(awvalid=1, awaddr=tb.addr(12), bready=1)
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), bready=1)
     o = await p.cycle(awvalid=0)
     assert o["awready"] == 0 and o["wready"] == 1
     for _ in range(8):
@@ -285,9 +351,9 @@ async def pins_aw_before_w_and_zero_strobe(dut):
     await p.cycle(wvalid=0)
     for _ in range(3):
         await p.cycle()
-    assert tb.reg_writes == [(12, 0xCAFE_F00D)]
+    assert tb.reg_writes == [(WR_A, 0xCAFE_F00D)]
     # zero strobes
-    await p.cycle(awvalid=1, awaddr=tb.addr(12), wvalid=1, wdata=0x0BAD_0BAD, wstrb=0)
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), wvalid=1, wdata=0x0BAD_0BAD, wstrb=0)
     await p.cycle(awvalid=0, wvalid=0, bready=0)
     for _ in range(3):
         o = await p.cycle()
@@ -295,8 +361,8 @@ async def pins_aw_before_w_and_zero_strobe(dut):
             break
     assert o["bvalid"] == 1 and o["bresp"] == OKAY
     await p.cycle(bready=1)
-    assert tb.reg_writes == [(12, 0xCAFE_F00D)], "a wstrb = 0 write reached the register port"
-    assert tb.model[12] == 0xCAFE_F00D
+    assert tb.reg_writes == [(WR_A, 0xCAFE_F00D)], "a wstrb = 0 write reached the register port"
+    assert tb.model[WR_A] == 0xCAFE_F00D
 
 
 @cocotb.test
@@ -336,14 +402,14 @@ async def pins_reset_with_everything_pending(dut):
     """Reset while AW, W, B, AR and R are all occupied: afterwards all idle, ready again,
     and no access from before the reset is issued."""
     tb, p = await new_pin_tb(dut)
-    await p.cycle(awvalid=1, awaddr=tb.addr(20), wvalid=1, wdata=1, wstrb=0xF,
-                  arvalid=1, araddr=tb.addr(21))
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), wvalid=1, wdata=1, wstrb=0xF,
+                  arvalid=1, araddr=tb.addr(RO[1]))
     for _ in range(5):                              # B and R come up and are held
         o = await p.cycle(awvalid=0, wvalid=0, arvalid=0)
     assert o["bvalid"] == 1 and o["rvalid"] == 1
     assert o["awready"] == 1 and o["wready"] == 1 and o["arready"] == 1
-    await p.cycle(awvalid=1, awaddr=tb.addr(22), wvalid=1, wdata=2, wstrb=0xF,
-                  arvalid=1, araddr=tb.addr(23))    # taken into the holding registers
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_B), wvalid=1, wdata=2, wstrb=0xF,
+                  arvalid=1, araddr=tb.addr(RO[2]))  # taken into the holding registers
     o = await p.cycle(awvalid=0, wvalid=0, arvalid=0)
     assert o["bvalid"] == 1 and o["rvalid"] == 1
     assert o["awready"] == 0 and o["wready"] == 0 and o["arready"] == 0
@@ -371,17 +437,21 @@ async def pins_throughput(dut):
     write plus a read every 3 when both stream (round robin, neither starves)."""
     tb, p = await new_pin_tb(dut)
 
-    async def stream(n: int, write: bool, read: bool) -> int:
+    async def stream(n: int, write: bool, read: bool, aw: int, ar: int) -> int:
         done_w = done_r = 0
         cycles = 0
         await p.cycle(bready=1, rready=1, wstrb=0xF, wdata=0x1234,
-                      awaddr=tb.addr(3), araddr=tb.addr(4),
+                      awaddr=tb.addr(aw), araddr=tb.addr(ar),
                       awvalid=int(write), wvalid=int(write), arvalid=int(read))
         while (write and done_w < n) or (read and done_r < n):
             o = await p.cycle()
             cycles += 1
             done_w += o["bvalid"]
             done_r += o["rvalid"]
+            if o["bvalid"]:
+                assert o["bresp"] == (OKAY if aw in WRITABLE else SLVERR)
+            if o["rvalid"]:
+                assert o["rresp"] == (OKAY if ar in READABLE else SLVERR)
             assert cycles < 10 * n, "stalled"
         await p.cycle(awvalid=0, wvalid=0, arvalid=0)
         for _ in range(6):
@@ -389,13 +459,61 @@ async def pins_throughput(dut):
         return cycles
 
     n = 24
-    cw = await stream(n, True, False)
-    cr = await stream(n, False, True)
-    cb = await stream(n, True, True)
-    tb.log.info("cycles for %d accesses: writes %d, reads %d, both %d", n, cw, cr, cb)
-    assert cw <= 2 * n + 2, f"writes: {cw} cycles for {n}"
-    assert cr <= 3 * n + 3, f"reads: {cr} cycles for {n}"
-    assert cb <= 3 * n + 3, f"mixed: {cb} cycles for {n} of each"
+    for kind, aw, ar in (("mapped", WR_A, RO[1]), ("SLVERR", RO[0], UNMAPPED[0])):
+        cw = await stream(n, True, False, aw, ar)
+        cr = await stream(n, False, True, aw, ar)
+        cb = await stream(n, True, True, aw, ar)
+        tb.log.info("%s: cycles for %d accesses: writes %d, reads %d, both %d", kind, n, cw,
+                    cr, cb)
+        assert cw <= 2 * n + 2, f"{kind} writes: {cw} cycles for {n}"
+        assert cr <= 3 * n + 3, f"{kind} reads: {cr} cycles for {n}"
+        assert cb <= 3 * n + 3, f"{kind} mixed: {cb} cycles for {n} of each"
+
+
+@cocotb.test
+async def pins_slverr_held_and_not_sticky(dut):
+    """An unmapped read answers SLVERR with rdata 0, held stable under rready low, and never
+    pulses reg_rd; a write of a read-only word answers SLVERR (also with wstrb = 0) and
+    never pulses reg_wr; the next mapped accesses answer OKAY again."""
+    tb, p = await new_pin_tb(dut)
+    await p.cycle(arvalid=1, araddr=tb.addr(UNMAPPED[0]))
+    await p.cycle(arvalid=0)
+    for _ in range(4):
+        o = await p.cycle()
+        if o["rvalid"]:
+            break
+    for _ in range(5):
+        assert o["rvalid"] == 1 and o["rresp"] == SLVERR and o["rdata"] == 0, o
+        o = await p.cycle()
+    await p.cycle(rready=1)
+    await p.cycle(rready=0, arvalid=1, araddr=tb.addr(RO[1]))
+    await p.cycle(arvalid=0)
+    for _ in range(4):
+        o = await p.cycle()
+        if o["rvalid"]:
+            break
+    assert o["rvalid"] == 1 and o["rresp"] == OKAY and o["rdata"] == initial_word(RO[1])
+    await p.cycle(rready=1)
+    assert tb.n_reg_reads == 1
+    for strb in (0xF, 0x0):
+        await p.cycle(rready=0, awvalid=1, awaddr=tb.addr(RO[0]), wvalid=1, wdata=0x5555,
+                      wstrb=strb)
+        await p.cycle(awvalid=0, wvalid=0)
+        for _ in range(4):
+            o = await p.cycle()
+            if o["bvalid"]:
+                break
+        assert o["bvalid"] == 1 and o["bresp"] == SLVERR
+        await p.cycle(bready=1)
+        await p.cycle(bready=0)
+    assert not tb.reg_writes
+    await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), wvalid=1, wdata=0x6666, wstrb=0xF)
+    await p.cycle(awvalid=0, wvalid=0)
+    for _ in range(4):
+        o = await p.cycle()
+        if o["bvalid"]:
+            break
+    assert o["bvalid"] == 1 and o["bresp"] == OKAY and tb.reg_writes == [(WR_A, 0x6666)]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -405,18 +523,21 @@ HERE = Path(__file__).resolve().parent
 RTL = HERE.parents[1] / "rtl" / "sv"
 PARAM_SETS = {
     "a8": {"ADDR_W": 8},    # exactly the 64-word map
-    "a12": {"ADDR_W": 12},  # the wrapper's 4 KiB window: upper bits alias
+    "a12": {"ADDR_W": 12},  # the wrapper's 4 KiB window: SLVERR above the map
 }
 DEFAULT = "a12"
+PKG_CONFIG = "tiny-32"      # any: the register map in efgcn_cfg_pkg is the same in every one
 
 
 def sim_args(config: str | None = None) -> dict:
-    """efgcn_tb.runner.run() arguments for a local parameter set (no efgcn configuration:
-    the bridge does not depend on one)."""
+    """efgcn_tb.runner.run() arguments for a local parameter set (the bridge needs only the
+    register-map constants of a generated efgcn_cfg_pkg, the same for every configuration)."""
+    from efgcn_tb.runner import config_sources
     name = config or DEFAULT
     if name not in PARAM_SETS:
         raise KeyError(f"efgcn_axil_regs: parameter sets are {list(PARAM_SETS)}, got {name!r}")
-    return {"sources": [RTL / "efgcn_axil_regs.sv", HERE / "hdl" / "efgcn_axil_regs_tb.sv"],
+    return {"sources": [*config_sources(PKG_CONFIG), RTL / "efgcn_axil_regs.sv",
+                        HERE / "hdl" / "efgcn_axil_regs_tb.sv"],
             "toplevel": "efgcn_axil_regs_tb", "parameters": PARAM_SETS[name], "config": None}
 
 

@@ -7,7 +7,9 @@ accelerator:
 
 * reset: the core's reset is high from time 0 (before any aresetn is seen), follows
   aresetn low, and is released exactly two aclk edges after aresetn rises;
-* AXI-Lite reaches the register port (ID read, also through the aliased 4 KiB window);
+* AXI-Lite reaches the register port (ID read); an address above the 64-word map in the
+  4 KiB window answers SLVERR with 0 (no aliasing; efgcn_axil_regs decodes the real map of
+  efgcn.regmap, so the generated efgcn_cfg_pkg is compiled first);
 * s_axis reaches the core (EVENTS_IN counts the beats, with source pauses);
 * m_axis_tkeep is all ones, and nothing is sent while the core sends nothing;
 * an aresetn pulse clears the core (EVENTS_IN back to 0).
@@ -91,7 +93,8 @@ async def registers_and_stream(dut):
     axil, src = await start(dut)
     await release(dut)
     assert int(await axil.read_dword(4 * 0)) == ID
-    assert int(await axil.read_dword(0x100)) == ID          # 64-word map aliases in 4 KiB
+    above = await axil.read(0x100, 4)                       # no alias of word 0 in 4 KiB
+    assert above.resp == 2 and int.from_bytes(above.data, "little") == 0, above
     assert int(await axil.read_dword(4 * REG_EVENTS_IN)) == 0
     src.set_pause_generator(itertools.cycle([0, 0, 1, 0, 1, 1]))
     n = 37
@@ -116,7 +119,8 @@ ROOT = HERE.parents[1]
 
 
 def sim_args(config: str | None = None) -> dict:
-    return {"sources": [ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv",
+    from efgcn_tb.runner import config_sources
+    return {"sources": [*config_sources("tiny-32"), ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv",
                         ROOT / "vivado" / "stubs" / "efgcn_top_stub.sv",
                         ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"],
             "toplevel": "efgcn_ip_wrap", "parameters": {}, "config": None}

@@ -10,6 +10,9 @@ the synchronous layers cost simulator time only.
 
 Tests (cocotb names; the pytest entries at the bottom pick sets per configuration):
   registers          ID, CONFIG, unmapped words, CTRL; X-free outputs after reset (Icarus)
+  counters           64-bit counters: CNT_PRESET + CTRL preset crosses 2^32 with real
+                     events, the snapshot shadow holds still until the next snapshot,
+                     snapshot + clear in one write, clear
   pipeline           random DVS-like stream + context RESET + a synthetic-dataset sample in
                      sample mode (events, ADVANCE(TW), RESET): beats, predictions, counters
   continuous         several windows in real time (paced at the beats' timestamps): a grid
@@ -51,15 +54,12 @@ from efgcn_tb.channels import gen_dir, gen_sources, golden_params  # noqa: E402
 from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
 from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
 
+from efgcn import regmap  # noqa: E402
 from efgcn.golden import packing, pipeline, stream  # noqa: E402
 
-REG = {"ID": 0x00, "CONFIG": 0x01, "EVENTS_IN": 0x02, "REFUSED_MALFORMED": 0x03,
-       "REFUSED_SENSOR": 0x04, "REFUSED_BACKWARDS": 0x05, "CHANNELS_CLOSED": 0x06,
-       "GRIDS_OUT": 0x07, "RESETS": 0x08, "OVERRUN_FLAGS": 0x09, "OVERRUN_CONV2": 0x0A,
-       "OVERRUN_CONV3": 0x0B, "OVERRUN_CONV4": 0x0C, "OVERRUN_CONV5": 0x0D,
-       "OVERRUN_OUT": 0x0E, "STATUS": 0x0F, "CTRL": 0x10}
-OVERRUNS = ("OVERRUN_CONV2", "OVERRUN_CONV3", "OVERRUN_CONV4", "OVERRUN_CONV5", "OVERRUN_OUT")
-CORE_ID = 0xEFC0_0001
+REG = regmap.WORDS                  # word name -> word address (efgcn.regmap)
+OVERRUNS = regmap.OVERRUNS
+CORE_ID = regmap.CORE_ID
 
 
 # ---- stimulus (shared with scripts/bench_top.py and efgcn/sim_backend.py) -------------------
@@ -309,8 +309,21 @@ class TopTB(TB):
         await FallingEdge(self.clk)
         d.reg_wr_i.value = 0
 
-    async def counters(self) -> dict:
-        return {k: await self.read_reg(k) for k in REG if k not in ("CTRL",)}
+    async def snapshot(self) -> None:
+        await self.write_reg("CTRL", 1 << regmap.CTRL_SNAPSHOT)
+
+    async def read_counter(self, name: str) -> int:
+        """One counter from the shadow (as of the last snapshot): LO, then HI."""
+        lo = await self.read_reg(f"{name}_LO")
+        return lo | await self.read_reg(f"{name}_HI") << 32
+
+    async def counters(self, snapshot: bool = True) -> dict:
+        """Every 64-bit counter (after a CTRL snapshot unless told not to), OVERRUN_FLAGS."""
+        if snapshot:
+            await self.snapshot()
+        out = {k: await self.read_counter(k) for k in regmap.COUNTERS}
+        out["OVERRUN_FLAGS"] = await self.read_reg("OVERRUN_FLAGS")
+        return out
 
     # ---- one whole check --------------------------------------------------------------------
     def golden(self, beats):
@@ -341,11 +354,12 @@ class TopTB(TB):
         cnt = await self.counters()
         exp = expected_counters(run)
         for k, v in exp.items():
-            got = cnt[k] - (base or {}).get(k, 0)
+            got = regmap.counter_delta(cnt[k], (base or {}).get(k, 0))
             assert got == v, f"{k}: register says {got}, golden {v}"
         flags = cnt["OVERRUN_FLAGS"]
         for i, k in enumerate(OVERRUNS):
-            assert bool(flags >> i & 1) == (cnt[k] > (base or {}).get(k, 0)) or \
+            moved = regmap.counter_delta(cnt[k], (base or {}).get(k, 0)) > 0
+            assert bool(flags >> i & 1) == moved or \
                 (base and base["OVERRUN_FLAGS"] >> i & 1), f"{k} {cnt[k]} vs flag {flags:05b}"
         cyc = self.now() - t0
         self.log.info("%s: %d beats, %d events, %d grids, %d predictions, %d cycles in %.1f s "
@@ -388,9 +402,14 @@ async def registers(dut):
     assert await tb.read_reg("ID") == CORE_ID
     assert await tb.read_reg("CONFIG") == (cfg.log2_beta << 28 | cfg.ii << 20 | cfg.dim(5) << 8)
     cnt = await tb.counters()
-    assert all(cnt[k] == 0 for k in cnt if k not in ("ID", "CONFIG", "STATUS")), cnt
-    for a in (0x11, 0x20, 0x3F):
-        assert await tb.read_reg(a) == 0
+    assert all(v == 0 for v in cnt.values()), cnt
+    # unmapped words (the AXI-Lite bridge answers SLVERR there) and CTRL read 0
+    for a in [REG["CTRL"], *(w for w in range(regmap.N_WORDS) if not regmap.readable(w))]:
+        assert await tb.read_reg(a) == 0, f"word 0x{a:02x}"
+    for name in ("CNT_PRESET_LO", "CNT_PRESET_HI"):           # read/write, reset 0
+        assert await tb.read_reg(name) == 0
+        await tb.write_reg(name, 0xA5A5_0000 | REG[name])
+        assert await tb.read_reg(name) == 0xA5A5_0000 | REG[name]
     await tb.write_reg("CTRL", 1)
     # idle comes once the reset clears are over and the quiet time has passed
     for _ in range(200):
@@ -399,6 +418,79 @@ async def registers(dut):
         await tb.cycles(cfg.beta ** 2 // 8)
     st = await tb.read_reg("STATUS")
     assert st == 1, f"STATUS {st:03b} after reset, want idle, ready, no error"
+
+
+@cocotb.test(skip=_skip("counters"))
+async def counters(dut):
+    """64-bit counters through the real mechanisms: CNT_PRESET + CTRL preset to just below
+    2^32, real events cross it (LO/HI words and every counter exact against the golden input
+    stage, mod 2^64); the shadow holds still without a snapshot; snapshot + clear in one
+    write gives the values before the clear and restarts from 0 with nothing lost; a plain
+    clear zeroes live counters and shadow. The events stay inside the first channel (no
+    close, no sweep), so this is short on Icarus too."""
+    tb = TopTB(dut)
+    await tb.start()
+    cfg = tb.cfg
+    start = (1 << 32) - 3
+    await tb.write_reg("CNT_PRESET_LO", start & 0xFFFF_FFFF)
+    await tb.write_reg("CNT_PRESET_HI", start >> 32)
+    await tb.write_reg("CTRL", 1 << regmap.CTRL_PRESET_COUNTERS)
+    base = await tb.counters(snapshot=False)                  # the preset loads the shadow too
+    assert all(base[k] == start for k in regmap.COUNTERS), base
+    n = 12
+    i = np.arange(n)
+    beats = packing.pack_input(np.zeros(n, int), 100 + 3 * i, 1 + i % (cfg.sensor_w - 2),
+                               2 + 7 * i % (cfg.sensor_h - 3), i % 2)
+    run = tb.golden(beats)
+    exp = expected_counters(run)
+    n_ev = exp["EVENTS_IN"]
+    assert n_ev == n and exp["CHANNELS_CLOSED"] == 0 and not run.grids
+    await tb.send(beats)
+    await tb.cycles(100 * cfg.ii + 500)
+    cnt = await tb.counters()
+    for k, v in exp.items():
+        assert regmap.counter_delta(cnt[k], base[k]) == v, f"{k}: {cnt[k]:#x}"
+    assert cnt["EVENTS_IN"] == start + n_ev > 1 << 32 and cnt["OVERRUN_FLAGS"] == 0
+    assert await tb.read_reg("EVENTS_IN_HI") == 1
+    assert await tb.read_reg("EVENTS_IN_LO") == n_ev - 3
+    # no snapshot, no change: the shadow holds while the live counters move on (malformed
+    # beats: counted, refused, no output)
+    def malformed(k: int) -> np.ndarray:
+        return packing.pack_input([packing.KIND_MALFORMED] * k, [0] * k, [1] * k, [1] * k,
+                                  [0] * k)
+    k1, k2 = 5, 3
+    exp2 = expected_counters(tb.golden(np.concatenate([beats, malformed(k1)])))
+    assert exp2["REFUSED_MALFORMED"] == expected_counters(run)["REFUSED_MALFORMED"] + k1
+    await tb.send(malformed(k1))
+    await tb.cycles(200)
+    assert await tb.counters(snapshot=False) == cnt
+    # snapshot + clear in one write: the shadow gets the values before the clear
+    await tb.write_reg("CTRL", 1 << regmap.CTRL_SNAPSHOT | 1 << regmap.CTRL_CLEAR_COUNTERS)
+    got = await tb.counters(snapshot=False)
+    for k, v in exp2.items():
+        assert got[k] == start + v, f"{k}: {got[k]:#x}, want {start + v:#x}"
+    # ... and the live counters start again from 0
+    await tb.send(malformed(k2))
+    await tb.cycles(200)
+    got = await tb.counters()
+    want = {**{k: 0 for k in regmap.COUNTERS}, "REFUSED_MALFORMED": k2, "OVERRUN_FLAGS": 0}
+    assert got == want, {k: (got[k], want[k]) for k in want if got[k] != want[k]}
+    # a plain clear zeroes the live counters and the shadow
+    await tb.write_reg("CTRL", 1 << regmap.CTRL_CLEAR_COUNTERS)
+    assert (await tb.counters(snapshot=False))["REFUSED_MALFORMED"] == 0
+    assert all(v == 0 for v in (await tb.counters()).values())
+    # snapshot + clear while counting (a refused beat about every cycle): no count is lost
+    # or repeated, the one of the clear's own cycle included
+    k3 = 60
+    sender = cocotb.start_soon(tb.send(malformed(k3)))
+    await tb.cycles(25)
+    await tb.write_reg("CTRL", 1 << regmap.CTRL_SNAPSHOT | 1 << regmap.CTRL_CLEAR_COUNTERS)
+    before = (await tb.counters(snapshot=False))["REFUSED_MALFORMED"]
+    await sender
+    await tb.cycles(200)
+    after = (await tb.counters())["REFUSED_MALFORMED"]
+    assert 0 < before < k3 and before + after == k3, (before, after)
+    assert not tb.bursts and not tb.sb.received         # no grid: nothing to score
 
 
 @cocotb.test(skip=_skip("full_pipeline"))
@@ -474,9 +566,9 @@ async def out_backpressure(dut):
     assert all(cnt[k] == v for k, v in exp.items()), (cnt, exp)
     assert cnt["OVERRUN_OUT"] > 0 and cnt["OVERRUN_FLAGS"] & 0x10, cnt
     assert tb.input_stalls > 0, "the held output never back-pressured the input"
-    await tb.write_reg("CTRL", 1)
+    await tb.write_reg("CTRL", 1 << regmap.CTRL_CLEAR_OVERRUN_FLAGS)
     assert await tb.read_reg("OVERRUN_FLAGS") == 0
-    assert await tb.read_reg("OVERRUN_OUT") == cnt["OVERRUN_OUT"]   # counts are not cleared
+    assert (await tb.counters())["OVERRUN_OUT"] == cnt["OVERRUN_OUT"]   # counts not cleared
     tb.sb.finish()
 
 
@@ -996,8 +1088,8 @@ def run_top(config: str, sim: str, tests: list[str], seed: int = 1, env: dict | 
     return res
 
 
-RELIABILITY = ["registers", "full_pipeline", "continuous", "out_backpressure", "input_burst",
-               "reset_mid_stream", "malformed"]
+RELIABILITY = ["registers", "counters", "full_pipeline", "continuous", "out_backpressure",
+               "input_burst", "reset_mid_stream", "malformed"]
 
 
 @pytest.mark.parametrize("config", ["tiny-32", "tiny-64"])
@@ -1054,8 +1146,9 @@ def test_efgcn_top_preset(config, stim):
 
 @pytest.mark.icarus
 def test_efgcn_top_icarus_registers():
-    """Icarus (4-state): every output and register X-free after reset, the register map."""
-    run_top("tiny-32", "icarus", ["registers"])
+    """Icarus (4-state): every output and register X-free after reset, the register map, the
+    64-bit counters (preset across 2^32, snapshot, clear)."""
+    run_top("tiny-32", "icarus", ["registers", "counters"])
 
 
 @pytest.mark.icarus
@@ -1108,10 +1201,10 @@ def test_sim_backend_matches_golden(tmp_path):
     sim = Runtime(cfg, qp, backend).run(beats=beats)
     assert len(gold) >= 6
     assert [dataclasses.asdict(p) for p in sim] == [dataclasses.asdict(p) for p in gold]
-    regs = {int(k): v for k, v in backend.last_stats["registers"].items()}
+    cnt = backend.last_stats["counters"]
     run = pipeline.run(cfg, qp, beats=beats)
-    exp = expected_counters(run)
-    assert regs[REG["EVENTS_IN"]] == exp["EVENTS_IN"] and regs[REG["GRIDS_OUT"]] == len(gold)
+    assert {k: cnt[k] for k in expected_counters(run)} == expected_counters(run)
+    assert cnt["GRIDS_OUT"] == len(gold)
 
 
 def test_efgcn_top_lint_presets():

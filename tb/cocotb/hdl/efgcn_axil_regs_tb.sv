@@ -5,7 +5,9 @@
 // 0xEFC0_0001, the others read back what was written; reset sets them to 0x5A00_0000 + word) and
 // answers a read exactly one cycle after reg_rd with the addressed word; in every other
 // cycle its read data is a poison value, so a bridge that samples in the wrong cycle fails.
-// The register port is brought out so that the test can watch every access.
+// The register port is brought out so that the test can watch every access. The bridge keeps
+// its default decode masks (REGMAP_RD/REGMAP_WR of the generated efgcn_cfg_pkg, compiled
+// first): the model answers every word, the bridge decides which accesses reach it.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
