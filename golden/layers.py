@@ -200,37 +200,52 @@ def pool1_channel(cfg: Config, seg: int, chan: int, events: np.ndarray, feats: n
     return ch
 
 
+class Pool1Cells:
+    """pool1 contents of every (seg, chan) that has events in one chunk of events (in stream
+    order, so grouped by channel): one sort, then OR / max per cell, stored compactly as
+    cells; `channel(key)` builds the dense Channel when it is needed (when it closes), so
+    memory follows the events, not the channels."""
+
+    def __init__(self, cfg: Config, events: np.ndarray, feats: np.ndarray, eadj: np.ndarray):
+        n = len(events)
+        self.g1, self.dim = cfg.beta // 4, feats.shape[1]
+        g2 = self.g1 * self.g1
+        self.where: dict[tuple[int, int], tuple[int, int]] = {}
+        if n == 0:
+            return
+        seg, chan = events["seg"].astype(np.int64), events["chan"].astype(np.int64)
+        first = np.ones(n, bool)
+        first[1:] = (seg[1:] != seg[:-1]) | (chan[1:] != chan[:-1])
+        lid = np.cumsum(first) - 1                          # channel, local to this chunk
+        addr = (events["y"].astype(np.int64) // 4) * self.g1 + events["x"].astype(np.int64) // 4
+        key = lid * g2 + addr                               # lid < n, addr < g1^2: no collision
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        cut = np.flatnonzero(np.concatenate([[True], k[1:] != k[:-1]]))
+        self.adj = np.bitwise_or.reduceat(eadj[order], cut)
+        self.feat = np.maximum.reduceat(feats[order], cut, axis=0)
+        self.addr = k[cut] % g2
+        heads = np.flatnonzero(first)
+        bounds = np.searchsorted(k[cut] // g2, np.arange(len(heads) + 1))
+        self.where = {(int(seg[h]), int(chan[h])): (int(bounds[j]), int(bounds[j + 1]))
+                      for j, h in enumerate(heads)}
+
+    def keys(self):
+        return self.where.keys()
+
+    def channel(self, key: tuple[int, int]) -> Channel:
+        a, b = self.where[key]
+        ch = Channel.empty(key[0], key[1], self.g1, self.dim)
+        ch.adj.reshape(-1)[self.addr[a:b]] = self.adj[a:b]
+        ch.feat.reshape(-1, self.dim)[self.addr[a:b]] = self.feat[a:b]
+        return ch
+
+
 def pool1_channels(cfg: Config, events: np.ndarray, feats: np.ndarray,
                    eadj: np.ndarray) -> list[Channel]:
-    """pool1 contents of every (seg, chan) that has events in `events` (events in stream
-    order, so grouped by channel), in order: one sort, then OR / max per cell. Linear in the
-    events; cost per channel only for channels that hold events."""
-    n = len(events)
-    if n == 0:
-        return []
-    g1 = cfg.beta // 4
-    seg, chan = events["seg"].astype(np.int64), events["chan"].astype(np.int64)
-    first = np.ones(n, bool)
-    first[1:] = (seg[1:] != seg[:-1]) | (chan[1:] != chan[:-1])
-    lid = np.cumsum(first) - 1                              # channel, local to this call
-    addr = (events["y"].astype(np.int64) // 4) * g1 + events["x"].astype(np.int64) // 4
-    key = lid * (g1 * g1) + addr                            # lid < n, addr < g1^2: no collision
-    order = np.argsort(key, kind="stable")
-    k = key[order]
-    cut = np.flatnonzero(np.concatenate([[True], k[1:] != k[:-1]]))
-    adj = np.bitwise_or.reduceat(eadj[order], cut)
-    feat = np.maximum.reduceat(feats[order], cut, axis=0)
-    cell_lid, cell_addr = k[cut] // (g1 * g1), k[cut] % (g1 * g1)
-    heads = np.flatnonzero(first)
-    bounds = np.searchsorted(cell_lid, np.arange(len(heads) + 1))
-    out = []
-    for j, h in enumerate(heads):
-        ch = Channel.empty(int(seg[h]), int(chan[h]), g1, feats.shape[1])
-        a, b = bounds[j], bounds[j + 1]
-        ch.adj.reshape(-1)[cell_addr[a:b]] = adj[a:b]
-        ch.feat.reshape(-1, feats.shape[1])[cell_addr[a:b]] = feat[a:b]
-        out.append(ch)
-    return out
+    """pool1 contents of every (seg, chan) that has events in `events`, in order."""
+    cells = Pool1Cells(cfg, events, feats, eadj)
+    return [cells.channel(k) for k in cells.keys()]
 
 
 def merge_channels(a: Channel, b: Channel) -> Channel:

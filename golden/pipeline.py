@@ -325,7 +325,8 @@ class _SyncHalf:
 # ---- the streaming core ---------------------------------------------------------------------
 class _Core:
     """Everything from input chunks to output periods. `feed(fields)` takes one chunk of
-    Normaliser.feed arguments and returns the periods it completes (Period / PeriodRun)."""
+    Normaliser.feed arguments and yields the periods it completes (Period / PeriodRun) as
+    they complete (consume it fully before the next chunk)."""
 
     def __init__(self, cfg: Config, params: QuantParams, record: bool = False,
                  reference_graph: bool = False):
@@ -333,7 +334,8 @@ class _Core:
         self.cfg, self.params, self.reference = cfg, params, reference_graph
         self.norm = instage.Normaliser(cfg)
         self.nm = graph.NeighbourhoodMatrix(cfg)
-        self.open: dict[tuple[int, int], Channel] = {}   # pool1 channels with events, not closed
+        # pool1 channels with events, not closed yet: this chunk's cells, or a Channel carried
+        self.open: dict[tuple[int, int], Channel | layers.Pool1Cells] = {}
         self.out: list = []
         self.counters = Counters()
         self.rec = None
@@ -344,7 +346,7 @@ class _Core:
         self.sync = _SyncHalf(cfg, params, self.rec, self.out)
         self.cpo = instage.channels_per_output(cfg)
 
-    def feed(self, fields) -> list:
+    def feed(self, fields):
         cfg, lp = self.cfg, self.params.layers
         nc = self.norm.feed(*fields)
         ev = nc.events
@@ -355,9 +357,12 @@ class _Core:
             rec = self.nm.records(ev)
         f1 = layers.conv1_records(lp[0], self.params.pol_code, ev, rec, np.uint8)
         eadj = layers.event_adjacency_records(ev, rec)
-        for ch in layers.pool1_channels(cfg, ev, f1, eadj):
-            key = (ch.seg, ch.index)
-            self.open[key] = layers.merge_channels(self.open[key], ch) if key in self.open else ch
+        cells = layers.Pool1Cells(cfg, ev, f1, eadj)
+        for key in cells.keys():                 # at most one channel is still open from before
+            if key in self.open:
+                self.open[key] = layers.merge_channels(self.open[key], cells.channel(key))
+            else:
+                self.open[key] = cells
         self._count(nc, fields, rec)
         if self.rec is not None:
             p = self.parts
@@ -365,23 +370,36 @@ class _Core:
             op["at"] += sum(len(e) for e in p["ev"])
             p["ev"].append(ev), p["ops"].append(op), p["rec"].append(rec), p["f1"].append(f1)
             p["ri"].append(nc.refused_idx), p["rw"].append(nc.refused_why)
-        for op in nc.ops:
-            if op["kind"] == instage.TOK_RESET:
-                continue
-            self._close(int(op["seg"]), int(op["lo"]), int(op["hi"]))
-        out, self.out[:] = list(self.out), []
-        return out
+        for op in nc.ops:                        # periods as they complete: bounded memory
+            if op["kind"] != instage.TOK_RESET:
+                self._close(int(op["seg"]), int(op["lo"]), int(op["hi"]))
+                yield from self.out
+                self.out.clear()
+        self._carry()
+
+    def _carry(self) -> None:
+        """Channels still open after the chunk (at most one) become dense: the chunk's cells
+        are then dropped."""
+        for key, v in self.open.items():
+            if isinstance(v, layers.Pool1Cells):
+                self.open[key] = v.channel(key)
+
+    def _take(self, seg: int, c: int) -> Channel | None:
+        v = self.open.pop((seg, c), None)
+        return v.channel((seg, c)) if isinstance(v, layers.Pool1Cells) else v
 
     def _close(self, seg: int, lo: int, hi: int) -> None:
         c = lo
         while c < hi:
-            if hi - c >= 2 * self.cpo and self.sync.can_skip(seg, c) and \
-                    not any(s == seg and c <= ch < hi for s, ch in self.open):
+            # a run lo..hi-1 comes from one beat whose predecessor was in channel lo, so no
+            # channel after lo holds events: from an empty c on, all of them are empty
+            if hi - c >= 2 * self.cpo and (seg, c) not in self.open and \
+                    self.sync.can_skip(seg, c):
                 n = (hi - c) // self.cpo
                 self.sync.skip(seg, c, n)
                 c += n * self.cpo
                 continue
-            self.sync.push(seg, c, self.open.pop((seg, c), None))
+            self.sync.push(seg, c, self._take(seg, c))
             c += 1
 
     def _count(self, nc, fields, rec) -> None:
@@ -488,5 +506,6 @@ def run(cfg: Config, params: QuantParams, events: np.ndarray | None = None,
             events is not None or beats is not None) else 1
     core = _Core(cfg, params, record=True, reference_graph=reference_graph)
     for fields, _ in _input_chunks(cfg, events, beats, chunk):
-        core.feed(fields)
+        for _ in core.feed(fields):
+            pass
     return core.result()
