@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from collections.abc import Iterator
+from fractions import Fraction
 
 import numpy as np
 
@@ -59,16 +60,16 @@ class PeriodRun:
     period: int
     count: int
     end_us: int               # end of the first period of the run
-    period_us: int            # length of one period
+    period_us: Fraction       # length of one period (TW/4)
     grid: np.ndarray
     prediction: Prediction | None
 
     def expand(self) -> Iterator[Period]:
         for i in range(self.count):
-            p = self.prediction
+            k, p = self.period + i, self.prediction
             if p is not None:
-                p = Prediction(p.seg, self.period + i, p.logits, p.label)
-            yield Period(self.seg, self.period + i, self.end_us + i * self.period_us, self.grid, p)
+                p = Prediction(p.seg, k, p.logits, p.label)
+            yield Period(self.seg, k, int((k + 1) * self.period_us), self.grid, p)
 
 
 @dataclasses.dataclass
@@ -311,8 +312,7 @@ class _SyncHalf:
                 self.rec.predictions.add_run(
                     n, lambda i, p=pred: Prediction(p.seg, p.period + i, p.logits, p.label))
         self.out.append(PeriodRun(seg, k0, n, int((k0 + 1) * self.period_us),
-                                  int(self.period_us) if self.period_us == int(self.period_us)
-                                  else self.period_us, self.zp_grid, pred))
+                                  Fraction(self.period_us), self.zp_grid, pred))
         last = c + n * cpo - 1
         for layer in (2, 3):
             self.prev[layer] = _Prev(seg, last, None, None)
@@ -472,7 +472,6 @@ class GoldenStream:
         finally:
             if bar is not None:
                 bar.close()
-            self.counters.grids = self.counters.grids  # totals are kept live by the core
 
     def __iter__(self):
         return self
