@@ -318,11 +318,13 @@ class TopTB(TB):
         return lo | await self.read_reg(f"{name}_HI") << 32
 
     async def counters(self, snapshot: bool = True) -> dict:
-        """Every 64-bit counter (after a CTRL snapshot unless told not to), OVERRUN_FLAGS."""
+        """Every 64-bit counter (after a CTRL snapshot unless told not to), OVERRUN_FLAGS and
+        STATUS."""
         if snapshot:
             await self.snapshot()
         out = {k: await self.read_counter(k) for k in regmap.COUNTERS}
-        out["OVERRUN_FLAGS"] = await self.read_reg("OVERRUN_FLAGS")
+        for k in ("OVERRUN_FLAGS", "STATUS"):
+            out[k] = await self.read_reg(k)
         return out
 
     # ---- one whole check --------------------------------------------------------------------
@@ -402,7 +404,7 @@ async def registers(dut):
     assert await tb.read_reg("ID") == CORE_ID
     assert await tb.read_reg("CONFIG") == (cfg.log2_beta << 28 | cfg.ii << 20 | cfg.dim(5) << 8)
     cnt = await tb.counters()
-    assert all(v == 0 for v in cnt.values()), cnt
+    assert all(v == 0 for k, v in cnt.items() if k != "STATUS"), cnt
     # unmapped words (the AXI-Lite bridge answers SLVERR there) and CTRL read 0
     for a in [REG["CTRL"], *(w for w in range(regmap.N_WORDS) if not regmap.readable(w))]:
         assert await tb.read_reg(a) == 0, f"word 0x{a:02x}"
@@ -435,6 +437,8 @@ async def counters(dut):
     await tb.write_reg("CNT_PRESET_LO", start & 0xFFFF_FFFF)
     await tb.write_reg("CNT_PRESET_HI", start >> 32)
     await tb.write_reg("CTRL", 1 << regmap.CTRL_PRESET_COUNTERS)
+    def counts(d: dict) -> dict:                                # the counters and the flags
+        return {k: d[k] for k in (*regmap.COUNTERS, "OVERRUN_FLAGS")}
     base = await tb.counters(snapshot=False)                  # the preset loads the shadow too
     assert all(base[k] == start for k in regmap.COUNTERS), base
     n = 12
@@ -463,7 +467,7 @@ async def counters(dut):
     assert exp2["REFUSED_MALFORMED"] == expected_counters(run)["REFUSED_MALFORMED"] + k1
     await tb.send(malformed(k1))
     await tb.cycles(200)
-    assert await tb.counters(snapshot=False) == cnt
+    assert counts(await tb.counters(snapshot=False)) == counts(cnt)
     # snapshot + clear in one write: the shadow gets the values before the clear
     await tb.write_reg("CTRL", 1 << regmap.CTRL_SNAPSHOT | 1 << regmap.CTRL_CLEAR_COUNTERS)
     got = await tb.counters(snapshot=False)
@@ -472,13 +476,13 @@ async def counters(dut):
     # ... and the live counters start again from 0
     await tb.send(malformed(k2))
     await tb.cycles(200)
-    got = await tb.counters()
+    got = counts(await tb.counters())
     want = {**{k: 0 for k in regmap.COUNTERS}, "REFUSED_MALFORMED": k2, "OVERRUN_FLAGS": 0}
     assert got == want, {k: (got[k], want[k]) for k in want if got[k] != want[k]}
     # a plain clear zeroes the live counters and the shadow
     await tb.write_reg("CTRL", 1 << regmap.CTRL_CLEAR_COUNTERS)
     assert (await tb.counters(snapshot=False))["REFUSED_MALFORMED"] == 0
-    assert all(v == 0 for v in (await tb.counters()).values())
+    assert all(v == 0 for v in counts(await tb.counters()).values())
     # snapshot + clear while counting (a refused beat about every cycle): no count is lost
     # or repeated, the one of the clear's own cycle included
     k3 = 60
