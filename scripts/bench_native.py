@@ -3,7 +3,8 @@
 on one b-128-100ms stream in one run (efgcn.sim.speed does the work).
 
     python scripts/bench_native.py [--config b-128-100ms] [--events 1500] [--windows 0.26]
-                                   [--variants 0,3,6] [--no-cocotb] [--out out/bench_native.json]
+                                   [--variants 0,3,6] [--passes N] [--no-cocotb]
+                                   [--out out/bench_native.json]
 """
 from __future__ import annotations
 
@@ -19,12 +20,15 @@ def main() -> None:
     p.add_argument("--windows", type=float, default=0.26)
     p.add_argument("--variants", default=None,
                    help="comma list of indices into efgcn.sim.speed.VARIANTS (default: all)")
+    p.add_argument("--passes", type=int, default=1,
+                   help="run every variant this many times, interleaved (builds are cached)")
     p.add_argument("--no-cocotb", action="store_true")
     p.add_argument("--out", default="out/bench_native.json")
     a = p.parse_args()
     variants = speed.VARIANTS if a.variants is None else \
         tuple(speed.VARIANTS[int(i)] for i in a.variants.split(","))
-    res = speed.run_bench(a.config, a.events, a.windows, variants, not a.no_cocotb, a.out)
+    res = speed.run_bench(a.config, a.events, a.windows, variants, not a.no_cocotb, a.out,
+                          passes=a.passes)
     print(speed.table(res))
     if res.get("ratio_best_native_to_cocotb"):
         print(f"best native ({res['best_native']}) / cocotb: "

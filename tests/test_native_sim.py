@@ -196,3 +196,15 @@ def test_runtime_sim_backend(setup):
     assert len(gold) >= 4
     assert [dataclasses.asdict(p) for p in sim] == [dataclasses.asdict(p) for p in gold]
     assert backend.last_stats["counters"]["GRIDS_OUT"] == len(gold)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", ["tiny-32-skip-overlap", "tiny-64"])
+def test_other_shapes_bit_exact(config):
+    """Another build each (about a minute): the latency schedules and a larger shape."""
+    cfg = get_config(config)
+    qp = random_params(cfg, 2)
+    beats = stream(cfg, 1500, 2.5, seed=19)
+    res = native.run(cfg, qp, beats, stall=(2, 5), flags=B.QUICK_FLAGS)
+    v = native.check_against_golden(cfg, qp, beats, res)
+    assert v.golden_grids >= 8

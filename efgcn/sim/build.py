@@ -33,9 +33,10 @@ EXE = "efgcn_sim"
 # split into several C++ files fails to compile; a command-line variable in MAKEFLAGS reaches
 # every make that Verilator (or cocotb) runs.
 PCH_FLAG = "CFG_CXXFLAGS_PCH_I=-include"
-# Default flags: the fastest set scripts/bench_native.py measured (see README, performance).
+# Default flags: the fastest portable set scripts/bench_native.py measured on b-128-100ms
+# (README, performance): the C++ at -O3 simulates about 2x faster than at -O2 or -Os.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "--x-assign", "fast", "--x-initial", "fast",
-                                  "-CFLAGS", "-O2")
+                                  "-CFLAGS", "-O3")
 # For tests: a quicker C++ compile (-O0 compiles no faster here and simulates 3x slower).
 QUICK_FLAGS: tuple[str, ...] = ("--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O1")
 

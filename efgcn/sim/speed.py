@@ -30,6 +30,9 @@ VARIANTS: tuple[tuple[str, tuple[str, ...]], ...] = (
       "--output-split", "20000")),
     ("-O3 x-fast -CFLAGS -O2 --threads 2",
      ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2", "--threads", "2")),
+    ("-O3 x-fast -CFLAGS -O3 -march=native",
+     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O3", "-CFLAGS",
+      "-march=native")),
 )
 
 
@@ -50,7 +53,10 @@ def load_note() -> str:
 
 def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 0.26,
               variants=VARIANTS, cocotb: bool = True, out: Path | None = None,
-              log=print) -> dict:
+              log=print, passes: int = 1) -> dict:
+    """Build every variant, then run each `passes` times in turn (pass 2 on: cached builds,
+    interleaved runs, so a change of the machine's load hits all variants alike); then the
+    cocotb path once on the same stream. Rows: one per variant and pass."""
     from efgcn.config import get_config
     from efgcn.golden import pipeline
     from efgcn.golden.quant import random_params
@@ -71,7 +77,7 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             Path(out).write_text(json.dumps(res, indent=2))
 
-    for name, flags in variants:
+    for name, flags in [v for _ in range(passes) for v in variants]:
         log(f"[bench_native] {name}: building ({load_note()})")
         nb = B.build(hw, flags)
         log(f"[bench_native] {name}: build {nb.build_s:.0f} s{' (cached)' if nb.cached else ''}; "
@@ -92,7 +98,7 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
         diffs = native.compare_beats(expected, c.bursts)
         res["cocotb"] = {"cycles": c.cycles, "wall_s": c.wall_s, "cycles_per_s": c.cycles_per_s,
                          "build_s": c.build_s, "bit_exact": not diffs, "load": load_note()}
-        best = max(res["native"], key=lambda r: r["cycles_per_s"])
+        best = max(res["native"], key=lambda r: r["cycles_per_s"] if r["bit_exact"] else 0)
         res["best_native"] = best["variant"]
         res["ratio_best_native_to_cocotb"] = best["cycles_per_s"] / c.cycles_per_s
         log(f"[bench_native] cocotb: {c.cycles:,} cycles in {c.wall_s:.1f} s = "
