@@ -19,6 +19,13 @@ DX = np.array([d[0] for d in EDGE_OFFSETS], np.int64)
 DY = np.array([d[1] for d in EDGE_OFFSETS], np.int64)
 
 
+@functools.lru_cache(maxsize=None)
+def _shared_zeros(size: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    adj, feat = np.zeros((size, size), np.int64), np.zeros((size, size, dim), np.int64)
+    adj.flags.writeable = feat.flags.writeable = False
+    return adj, feat
+
+
 @dataclasses.dataclass
 class Channel:
     seg: int
@@ -33,6 +40,12 @@ class Channel:
     @classmethod
     def empty(cls, seg: int, index: int, size: int, dim: int) -> "Channel":
         return cls(seg, index, np.zeros((size, size), np.int64), np.zeros((size, size, dim), np.int64))
+
+    @classmethod
+    def empty_view(cls, seg: int, index: int, size: int, dim: int) -> "Channel":
+        """An empty channel whose arrays are shared read-only zeros (one pair per shape): what
+        a run of silence in a record hands out."""
+        return cls(seg, index, *_shared_zeros(size, dim))
 
     def records(self) -> list[tuple[int, int, int, tuple[int, ...]]]:
         """One (address y*G + x, adj, features) per existing vertex, row-major."""

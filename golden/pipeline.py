@@ -231,7 +231,7 @@ class _SyncHalf:
             lst = getattr(self.rec, name)
             if ch is None:
                 g, d = self._shape(name)
-                lst.add_run(1, lambda i, s=seg, x=idx, g=g, d=d: Channel.empty(s, x, g, d))
+                lst.add_run(1, lambda i, s=seg, x=idx, g=g, d=d: Channel.empty_view(s, x, g, d))
             else:
                 lst.add(ch)
 
@@ -305,7 +305,7 @@ class _SyncHalf:
                                        ("conv5", c // 2, n * cpo // 2)):
                 g, d = self._shape(name)
                 getattr(self.rec, name).add_run(
-                    count, lambda i, s=seg, f=first, g=g, d=d: Channel.empty(s, f + i, g, d))
+                    count, lambda i, s=seg, f=first, g=g, d=d: Channel.empty_view(s, f + i, g, d))
             zg = self.zp_grid
             self.rec.grids.add_run(n, lambda i, s=seg, k=k0, g=zg: (s, k + i, g))
             if pred is not None:
