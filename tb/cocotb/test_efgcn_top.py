@@ -658,6 +658,31 @@ async def malformed(dut):
     tb.sb.finish()
 
 
+@cocotb.test(skip=_skip("no_events"))
+async def no_events(dut):
+    """Streams without an EVENT (contracts §3), beat for beat and counter for counter with
+    golden: nothing sent gives nothing; RESETs on the unstarted core only clear; ADVANCE beats
+    alone start the timeline and close empty channels (all-zp_out5 grids); a RESET flushes the
+    started period; an ADVANCE alone then a RESET gives the one flushed grid."""
+    tb = TopTB(dut)
+    await tb.start()
+    cfg = tb.cfg
+    per = int(cfg.tick_us * cfg.ticks_per_output)
+    await tb.cycles(500)
+    assert not tb.bursts, "grids from an empty stream"
+    adv = [packing.pack_input([packing.KIND_ADVANCE], [t], [0], [0], [0])
+           for t in (5 * per + 17, 8 * per + 22, 20 * per + 3)]
+    beats = np.concatenate([reset_beat(), reset_beat(), adv[0], adv[1], reset_beat(), adv[2],
+                            reset_beat()])
+    run = tb.golden(beats)
+    zp5 = tb.qp.layers[4].zp_out
+    assert [k for _, k, _ in run.grids] == [5, 6, 7, 8, 20]
+    assert all((g == zp5).all() for _, _, g in run.grids)
+    cnt = await tb.stream_and_check(beats, run=run)
+    assert cnt["EVENTS_IN"] == 0 and cnt["RESETS"] == 4
+    tb.sb.finish()
+
+
 @cocotb.test(skip=_skip("sim_speed"))
 async def sim_speed(dut):
     """Not a check: simulated cycles per wall second of the design with no Python activity
@@ -1094,6 +1119,11 @@ def run_top(config: str, sim: str, tests: list[str], seed: int = 1, env: dict | 
 
 RELIABILITY = ["registers", "counters", "full_pipeline", "continuous", "out_backpressure",
                "input_burst", "reset_mid_stream", "malformed"]
+
+
+def test_efgcn_top_no_events():
+    """Empty, RESET-only and ADVANCE-only streams on tiny-32 (Verilator), equal to golden."""
+    run_top("tiny-32", "verilator", ["no_events"])
 
 
 @pytest.mark.parametrize("config", ["tiny-32", "tiny-64"])
