@@ -404,7 +404,8 @@ class _Core:
 
     def _count(self, nc, fields, rec) -> None:
         k = self.counters
-        k.records += int(fields[-1][-1]) + 1 - k.records if len(fields[-1]) else 0
+        if len(fields[-1]):                      # input index of the chunk's last beat + 1
+            k.records = int(fields[-1][-1]) + 1
         k.events += len(nc.events)
         k.edges += int(np.count_nonzero(rec & 1))
         closes = nc.ops["kind"] == instage.TOK_CLOSE
