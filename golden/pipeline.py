@@ -458,9 +458,13 @@ class GoldenStream:
                                                               beats is not None) else 0
         bar = None
         if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=total, unit="rec", unit_scale=True, delay=2, file=sys.stderr,
-                       desc="golden")
+            try:                                  # optional (the `train` extra): no bar without
+                from tqdm import tqdm
+            except ImportError:
+                tqdm = None
+            if tqdm is not None:
+                bar = tqdm(total=total, unit="rec", unit_scale=True, delay=2, file=sys.stderr,
+                           desc="golden")
         try:
             for fields, n in _input_chunks(cfg, events, beats, chunk):
                 for item in self._core.feed(fields):
@@ -490,7 +494,8 @@ def stream(cfg: Config, params: QuantParams, events: np.ndarray | None = None,
     output grid, in order, as the input is consumed. `events`: an efgcn.events array (the host
     conversion to beats inserts ADVANCE beats into gaps of 2^31 us or more); `beats`: packed
     input beats as the core receives them. runs=True: a run of identical empty periods comes
-    as one `PeriodRun`. progress=True: a tqdm bar on stderr (only after 2 s).
+    as one `PeriodRun`. progress=True: a tqdm bar on stderr (only after 2 s; none without
+    tqdm installed).
     The returned iterator's `.counters` (a `Counters`) holds the totals."""
     return GoldenStream(cfg, params, events, beats, progress, runs, chunk)
 
