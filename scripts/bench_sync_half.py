@@ -9,8 +9,10 @@ parallel multiplication strategy" / main-text Table "multipliers": m = 1 everywh
 Each preset is one Verilator build of tb/cocotb/test_u_sync_conv.py's harness with the
 preset's four layers side by side; the cocotb test conv_bench sends a full channel (every
 vertex and adjacency bit) and an empty one to each layer, checks every record against the
-golden model, and reports busy_o cycles. The sweep is dense, so the cost does not depend on
-the data (full and empty channels must take the same cycles).
+golden model, and reports busy_o cycles. The sweep of a channel with a vertex is dense, so
+its cost does not depend on the data; an empty channel (its feature_mem block never written,
+ch_empty_o) skips the sweep and must cost exactly EMPTY_BUSY = 2 cycles (docs/contracts.md
+"Silence").
 
     scripts/bench_sync_half.py [--sim verilator] [--configs s-128-100ms,b-256-50ms,...]
                                [--out out/bench_sync_half.json]
@@ -83,7 +85,7 @@ def main(argv=None) -> int:
                    "overhead": full - formula, "load": round(full / budget, 4),
                    "meets_budget": full <= budget, "records_checked": r["records"]}
             rows.append(row)
-            if full != empty or not row["meets_budget"]:
+            if empty != tc.EMPTY_BUSY or not row["meets_budget"]:
                 bad.append(f"{name} conv{layer}")
 
     out = Path(a.out)
@@ -98,11 +100,12 @@ def main(argv=None) -> int:
         print(f"{r['config']:<14} {r['layer']:<6} {r['size']:>4} {r['dim']:>4} {r['m']:>3} "
               f"{str(r['paper_m'] or '-'):>7} {r['budget_cycles']:>10} {pe:>14} "
               f"{r['measured_full']:>9} {r['overhead']:>5} {r['load']:>7.1%}")
-    print("measured: busy_o cycles of a full channel (= of an empty one: dense sweep); +ovh: "
-          "measured - 9*dim/m*SIZE^2 (pipeline drain and the close handshake)")
+    print(f"measured: busy_o cycles of a full channel (an empty one: {tc.EMPTY_BUSY}, no "
+          "sweep); +ovh: measured - 9*dim/m*SIZE^2 (pipeline drain and the close handshake)")
     print(f"\nwritten {out}")
     if bad:
-        print(f"FAIL: over budget or data-dependent: {bad}", file=sys.stderr)
+        print(f"FAIL: over budget, or an empty channel not {tc.EMPTY_BUSY} cycles: {bad}",
+              file=sys.stderr)
         return 1
     return 0
 

@@ -195,6 +195,8 @@ module efgcn_top
   logic          fm1_init, fm2_init, fm3_init, fm4_init, fm5_init;
   logic          fm1_ierr, fm2_ierr, fm3_ierr, fm4_ierr, fm5_ierr;
   logic          fm1_chv, fm2_chv, fm3_chv, fm4_chv, fm5_chv;
+  // closed channel never written (no vertex): the conv skips its sweep (O(1), "Silence")
+  logic          fm1_empty, fm2_empty, fm3_empty, fm4_empty, fm5_empty;
   logic          fm1_chf, fm2_chf, fm3_chf, fm4_chf, fm5_chf;
   logic          fm1_done, fm2_done, fm3_done, fm4_done, fm5_done;
   logic          fm1_crd, fm2_crd, fm3_crd, fm4_crd, fm5_crd;
@@ -238,6 +240,7 @@ module efgcn_top
     .ch_valid_o    (fm1_chv),
     .ch_first_o    (fm1_chf),
     .ch_rows_o     (fm1_rows),
+    .ch_empty_o    (fm1_empty),
     .ch_done_i     (fm1_done),
     .c_rd_i        (fm1_crd),
     .c_addr_i      (fm1_caddr),
@@ -277,6 +280,7 @@ module efgcn_top
     .rst_i         (rst_i),
     .in_valid_i    (fm1_chv),
     .in_first_i    (fm1_chf),
+    .in_empty_i    (fm1_empty),
     .in_done_o     (fm1_done),
     .rd_o          (fm1_crd),
     .rd_addr_o     (fm1_caddr),
@@ -323,6 +327,7 @@ module efgcn_top
     .ch_valid_o    (fm2_chv),
     .ch_first_o    (fm2_chf),
     .ch_rows_o     (fm2_rows),
+    .ch_empty_o    (fm2_empty),
     .ch_done_i     (fm2_done),
     .c_rd_i        (fm2_crd),
     .c_addr_i      (fm2_caddr),
@@ -362,6 +367,7 @@ module efgcn_top
     .rst_i         (rst_i),
     .in_valid_i    (fm2_chv),
     .in_first_i    (fm2_chf),
+    .in_empty_i    (fm2_empty),
     .in_done_o     (fm2_done),
     .rd_o          (fm2_crd),
     .rd_addr_o     (fm2_caddr),
@@ -447,6 +453,7 @@ module efgcn_top
     .ch_valid_o    (fm3_chv),
     .ch_first_o    (fm3_chf),
     .ch_rows_o     (fm3_rows),
+    .ch_empty_o    (fm3_empty),
     .ch_done_i     (fm3_done),
     .c_rd_i        (fm3_crd),
     .c_addr_i      (fm3_caddr),
@@ -486,6 +493,7 @@ module efgcn_top
     .rst_i         (rst_i),
     .in_valid_i    (fm3_chv),
     .in_first_i    (fm3_chf),
+    .in_empty_i    (fm3_empty),
     .in_done_o     (fm3_done),
     .rd_o          (fm3_crd),
     .rd_addr_o     (fm3_caddr),
@@ -532,6 +540,7 @@ module efgcn_top
     .ch_valid_o    (fm4_chv),
     .ch_first_o    (fm4_chf),
     .ch_rows_o     (fm4_rows),
+    .ch_empty_o    (fm4_empty),
     .ch_done_i     (fm4_done),
     .c_rd_i        (fm4_crd),
     .c_addr_i      (fm4_caddr),
@@ -571,6 +580,7 @@ module efgcn_top
     .rst_i         (rst_i),
     .in_valid_i    (fm4_chv),
     .in_first_i    (fm4_chf),
+    .in_empty_i    (fm4_empty),
     .in_done_o     (fm4_done),
     .rd_o          (fm4_crd),
     .rd_addr_o     (fm4_caddr),
@@ -656,6 +666,7 @@ module efgcn_top
     .ch_valid_o    (fm5_chv),
     .ch_first_o    (fm5_chf),
     .ch_rows_o     (fm5_rows),
+    .ch_empty_o    (fm5_empty),
     .ch_done_i     (fm5_done),
     .c_rd_i        (fm5_crd),
     .c_addr_i      (fm5_caddr),
@@ -814,7 +825,7 @@ module efgcn_top
   assign unused_ok = ^{cnt_events[31:1], cnt_ref_mal[31:1], cnt_ref_sen[31:1],
                        cnt_ref_bwd[31:1], cnt_closes[31:1], cnt_resets[31:1], cnt_grids[31:1],
                        fm_ovr, fm2_prd, fm4_prd, fm5_prev, fm1_ovf, fm2_ovf,
-                       fm3_ovf, fm4_ovf, fm5_ovf, fm5_chf, fm5_rows, pf_rows, pf_open,
+                       fm3_ovf, fm4_ovf, fm5_ovf, fm5_chf, fm5_empty, fm5_rows, pf_rows, pf_open,
                        pf_ofirst};
 
 endmodule

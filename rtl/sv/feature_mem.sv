@@ -16,7 +16,16 @@
 //   * done (ch_done_i, a pulse while ch_valid_o): the consumer has finished every read of
 //     the channel. ch_valid_o falls and block P, no longer needed, is cleared right away
 //     (consumer-driven clear): DEPTH cycles of zero writes on its port A, in parallel with
-//     the producer writing W through W's port A.
+//     the producer writing W through W's port A. A block that received no producer write
+//     since its last clear is all-zero already and is not cleared again (0 cycles).
+//   * empty (silence, docs/contracts.md "Silence"): each block has a "written" flag, set by
+//     any producer write (p_we_i) while it is W and cleared when its clear starts (reset:
+//     all clear). Producers write only existing vertices (adjacency bit 4 set; FM5: cells
+//     of existing conv5 vertices), so a closed channel whose block was never written holds
+//     no vertex: ch_empty_o = that, for the closed channel C only (ch_valid_o from the
+//     close). During an OVERLAP early start (the channel still open) ch_empty_o is 0: the
+//     producer opens only on channels it will write, and a consumer sweeping an open
+//     channel in full is exact anyway. The consumer may then skip its sweep (O(1) cycles).
 //   * close_ready_o = no closed channel waiting (ch_valid_o low, OVERLAP: not counting an
 //     early start) && P cleared && init done. A close before that is an
 //     overrun (the consumer did not finish the previous channel within the channel period):
@@ -79,6 +88,7 @@ module feature_mem #(
   output logic                          ch_valid_o,
   output logic                          ch_first_o,
   output logic      [$clog2(ROWS+1)-1:0] ch_rows_o,      // complete rows of the channel
+  output logic                          ch_empty_o,     // closed channel never written
   input  wire logic                     ch_done_i,
   input  wire logic                     c_rd_i,
   input  wire logic [$clog2(DEPTH)-1:0] c_addr_i,
@@ -109,6 +119,13 @@ module feature_mem #(
   logic [AW-1:0] clr_addr_q;
   logic [31:0]   ovr_cnt_q;
   logic          switch_go, done_go, blocked, clearing;
+  logic [2:0]    wr_q;                // per block: a producer write since its last clear
+  logic [1:0]    c_ptr, p_ptr;        // blocks C and P
+  logic          p_dirty;
+
+  assign c_ptr   = (ptr_q == 2'd0) ? 2'd2 : ptr_q - 2'd1;
+  assign p_ptr   = (ptr_q == 2'd2) ? 2'd0 : ptr_q + 2'd1;
+  assign p_dirty = wr_q[p_ptr];
 
   assign clearing      = init_q || clr_q;
   assign close_ready_o = !init_q && !clr_q && !chv_q;
@@ -128,6 +145,7 @@ module feature_mem #(
       ovr_q      <= 1'b0;
       ovr_cnt_q  <= '0;
       ierr_q     <= 1'b0;
+      wr_q       <= '0;
     end else begin
       if (clearing) begin
         clr_addr_q <= (clr_addr_q == LAST) ? '0 : clr_addr_q + AW'(1);
@@ -138,9 +156,11 @@ module feature_mem #(
       end
       if (done_go) begin              // never while clearing: chv_q is low then
         chv_q      <= 1'b0;
-        clr_q      <= 1'b1;
+        clr_q      <= p_dirty;        // a clean block P is all-zero already
         clr_addr_q <= '0;
+        wr_q[p_ptr] <= 1'b0;
       end
+      if (p_we_i && !init_q) wr_q[ptr_q] <= 1'b1;
       if (switch_go) begin
         ptr_q     <= (ptr_q == 2'd2) ? 2'd0 : ptr_q + 2'd1;
         chv_q     <= 1'b1;
@@ -162,6 +182,7 @@ module feature_mem #(
 
   assign ch_valid_o    = chv_q || (early && p_open_i && !init_q);
   assign ch_first_o    = early ? p_open_first_i : first_q;
+  assign ch_empty_o    = chv_q && !wr_q[c_ptr];
   assign ch_rows_o     = !early ? RMAX : (p_rows_i >= RMAX) ? RMAX - RW'(1) : p_rows_i;
   assign init_o        = init_q;
   assign init_err_o    = ierr_q;
@@ -211,11 +232,11 @@ module feature_mem #(
     if (p_rd_i && !p_we_i) p_sel_q <= ptr_q;
     if (c_rd_i && early) begin         // open channel: cur = W, prev = C
       cur_sel_q   <= ptr_q;
-      prev_sel_q  <= (ptr_q == 2'd0) ? 2'd2 : ptr_q - 2'd1;
+      prev_sel_q  <= c_ptr;
       prev_zero_q <= p_open_first_i;
     end else if (c_rd_i) begin        // closed channel: cur = C, prev = P
-      cur_sel_q   <= (ptr_q == 2'd0) ? 2'd2 : ptr_q - 2'd1;
-      prev_sel_q  <= (ptr_q == 2'd2) ? 2'd0 : ptr_q + 2'd1;
+      cur_sel_q   <= c_ptr;
+      prev_sel_q  <= p_ptr;
       prev_zero_q <= first_q;
     end
   end

@@ -13,6 +13,10 @@
 // come from one FIFO word (aligned; none of the reference design's valid/data skew). With
 // tready high a burst streams at one beat per cycle. ch_done_o pulses once every read of the
 // grid is done (the memory may then clear its oldest block); the FIFO drains on its own.
+// Silence: an empty grid (FM5 block never written, so it is not cleared either) leaves like
+// any other, as 2*DIM beats of ZP: 2*DIM issue cycles plus the drain and the FM5 hand-off
+// (a few cycles) per grid with tready high (one grid per TW/4 is the output contract),
+// nothing more per empty input channel.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none

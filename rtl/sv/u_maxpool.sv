@@ -17,7 +17,9 @@
 // Memory port (docs/rtl-interfaces.md): mem_addr_o, mem_rd_o (data on mem_rdata_i one cycle
 // later), mem_we_o, mem_wdata_o = {features, adjacency[17:0]}, feature f at
 // [18 + BITS1*f +: BITS1]. Reads and writes share the address, so one cycle does one of them.
-// Throughput: one EVENT per 2 cycles; s_tok_ready_o is a register.
+// Throughput: one EVENT per 2 cycles; s_tok_ready_o is a register. A CLOSE of an empty
+// channel (no write to issue) is handed to FM1 as soon as it reaches the engine's close
+// stage: O(1) cycles per empty channel (FM1's close_ready_o, i.e. conv2, sets the pace).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none

@@ -16,9 +16,18 @@
 // in the missing predecessor of a first channel (in_first_i), has zero feature terms (the
 // golden model's zero padding / prev = None); its position terms still count.
 // Output lane o = max(ZP, max over counted messages q[o]) (max aggregation + ReLU floor).
-// Cycles per vertex: 9*DIM/M (paper Eq. 8); busy_o per channel exactly 9*DIM/M*G^2 + 9
-// (pipeline drain 7, done 1, close 1 with close_ready_i high), whatever the data (SKIP = 0,
-// no output stall, and with OVERLAP = 1 an input channel complete at the start).
+// Cycles per vertex: 9*DIM/M (paper Eq. 8); busy_o per channel with at least one vertex
+// exactly 9*DIM/M*G^2 + 9 (pipeline drain 7, done 1, close 1 with close_ready_i high),
+// whatever else the data (SKIP = 0, no output stall, and with OVERLAP = 1 an input channel
+// complete at the start).
+// Empty input channel (every schedule): in_empty_i (feature_mem ch_empty_o: the closed
+// channel's block received no write, so no vertex exists) high with in_valid_i in S_IDLE
+// skips the sweep: S_DRAIN (pipeline already empty: in_done_o at once), then S_CLOSE.
+// busy_o is exactly EMPTY_BUSY = 2 cycles (close_ready_i high), no read, no record (exact:
+// an empty input channel gives no record whatever its predecessor holds, contracts §7).
+// open_o stays low for it, so an OVERLAP consumer never starts early on an empty output
+// channel (it sees the close and its own ch_empty_o). in_empty_i is sampled only with the
+// channel closed: feature_mem holds ch_empty_o low during an early (open-channel) start.
 // Every existing vertex (bit 4 set) of the sweep gives one record, the last vertex
 // included; empty vertices give none (their cell in the next memory stays zero).
 // SKIP = 1 (efgcn_cfg_pkg::SKIP_EMPTY, config suffix -skip): an absent vertex costs 1 cycle.
@@ -87,6 +96,7 @@ module u_sync_conv #(
   // input channel (feature_mem consumer side)
   input  wire logic                              in_valid_i,
   input  wire logic                              in_first_i,
+  input  wire logic                              in_empty_i,  // closed channel, no vertex
   output logic                                   in_done_o,
   output logic                                   rd_o,
   output logic      [2*$clog2(G)-1:0]            rd_addr_o,
@@ -152,7 +162,7 @@ module u_sync_conv #(
   logic [LG-1:0] x_q, y_q;
   logic [GW-1:0] g_q;
   logic [3:0]    e_q;
-  logic          first_q, en, issue, last_issue, pipe_empty;
+  logic          first_q, empty_q, en, issue, last_issue, pipe_empty;
   logic [7:1]    v_q;                          // stage valid bits (7: record stage)
   logic          out_v_q;
   // the (v, g, e) issued this cycle: the counters, or with SKIP (skip_v: stage 1 holds the
@@ -221,7 +231,7 @@ module u_sync_conv #(
   always_comb begin
     state_d = state_q;
     unique case (state_q)
-      S_IDLE:  if (in_valid_i) state_d = S_SWEEP;
+      S_IDLE:  if (in_valid_i) state_d = in_empty_i ? S_DRAIN : S_SWEEP;
       S_SWEEP: if ((issue && last_issue) || skip_end) state_d = S_DRAIN;
       S_DRAIN: if (pipe_empty) state_d = S_CLOSE;
       default: if (close_ready_i) state_d = S_IDLE;
@@ -240,6 +250,7 @@ module u_sync_conv #(
       g_q <= '0;
       e_q <= '0;
       first_q <= in_first_i;
+      empty_q <= in_valid_i && in_empty_i;
     end else if (issue) begin                  // advance from the issued (v, g, e)
       x_q <= xi;
       y_q <= yi;
@@ -268,7 +279,7 @@ module u_sync_conv #(
   assign close_valid_o = (state_q == S_CLOSE);
   assign close_first_o = first_q;
   assign busy_o        = (state_q != S_IDLE);
-  assign open_o        = (state_q != S_IDLE);
+  assign open_o        = (state_q != S_IDLE) && !empty_q;
   assign open_first_o  = first_q;
 
   // ---- stage 1: memory data -> gate bits and input terms ------------------------------------
@@ -505,7 +516,7 @@ module u_sync_conv #(
     else if (rec_go) out_eor_q <= (a6[LG-1:0] == XMAX);
   end
 
-  assign rows_o      = rows_q;
+  assign rows_o      = (empty_q && state_q != S_IDLE) ? RW'(G) : rows_q;  // G at the close
   assign out_valid_o = out_v_q;
   assign out_addr_o  = out_addr_q;
   assign out_adj_o   = out_adj_q;

@@ -21,6 +21,9 @@
 // RMW: one record at a time, 3 cycles (accept, read, write); records come >= 9 cycles
 // apart from u_sync_conv, so s_ready_o never stalls it in practice. A close is taken only
 // when no record is in flight (the conv sends its close after its last record).
+// Silence: an empty input channel (no record) costs 1 cycle, its close taken in S_IDLE (the
+// group's last: 1 cycle in S_CLOSE with close_ready_i high), so a run of empty channels
+// costs the pool O(1) each; the next feature memory sees no write (its ch_empty_o).
 //
 // Row overlap (pool2 under efgcn_cfg_pkg::OVERLAP; docs/rtl-interfaces.md): from the conv's
 // progress (s_open_i, s_open_first_i, s_rows_i = complete input rows of the channel it is

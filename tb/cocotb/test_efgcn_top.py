@@ -29,6 +29,8 @@ Tests (cocotb names; the pytest entries at the bottom pick sets per configuratio
   dense_sustained    every pool1 cell hit in every channel of EFGCN_TOP_DENSE_PERIODS output
                      periods, in real time: exact, and no overrun (the worst-case budget of
                      the -skip / -overlap schedules; test_efgcn_top_dense_budget)
+  silence            silent gaps of 1, 10 and 100 windows (ADVANCE steps) and a RESET during
+                     silence: exact, each gap's stall within silence_bound (contracts "Silence")
   latency_bench      scripts/bench_latency.py's measurements (not a check)
 The schedule variants (-skip, -overlap, -skip-overlap: efgcn.config) run the same tests
 (test_efgcn_top_schedule).
@@ -710,6 +712,119 @@ async def soak(dut):
     tb.sb.finish()
 
 
+# Silence (docs/contracts.md "Silence"): an empty pool1 channel costs every stage O(1)
+# cycles (c_e; 3 by design in the FM1 <-> conv2 loop), an empty output grid its 2*dim5 beats
+# plus a hand-off (measured 4 at tiny-32 and b-128-100ms). The stages overlap, so a gap of
+# n_ch channels and n_g grids leaves after SIL_LAT + max(n_ch*c_e, n_g*(2*dim5 + eps)).
+SIL_CH = 4          # c_e with a cycle of margin
+SIL_GRID = 5        # eps with a cycle of margin
+SIL_LAT = 256       # pipeline latency of the first empty grid (measured 80..144 at tiny-32)
+
+
+def silence_bound(cfg, n_ch: int, n_grids: int) -> int:
+    """Cycles from a silent gap's first beat until its last (empty) grid has left, the core
+    idle before it: SIL_LAT, plus the clears of the blocks the data left dirty (one per
+    feature memory, FM1 the largest), then the slower of c_e per channel and 2*dim5 + eps
+    per grid."""
+    clears = 5 * cfg.feature_mem(1)["depth"]
+    return SIL_LAT + clears + max(n_ch * SIL_CH, n_grids * (2 * cfg.dim(5) + SIL_GRID))
+
+
+def _shift(beats: np.ndarray, dt: int) -> np.ndarray:
+    """beats with every timed beat (EVENT, ADVANCE) dt us later."""
+    f = packing.unpack_input(beats)
+    timed = (f["kind"] == packing.KIND_EVENT) | (f["kind"] == packing.KIND_ADVANCE)
+    return packing.pack_input(f["kind"], np.where(timed, f["t"] + dt, f["t"]), f["x"], f["y"],
+                              f["p"])
+
+
+def _advance(t: int) -> np.ndarray:
+    return packing.pack_input([packing.KIND_ADVANCE], [t], [0], [0], [0])
+
+
+@cocotb.test(skip=_skip("silence"))
+async def silence(dut):
+    """Silent gaps after a fully processed data stretch (the core idle): 1 window, 10 windows,
+    100 windows as ten ADVANCE steps, and 5 windows ended by a sensor ADVANCE with a context
+    RESET right behind it. Every beat bit-exact with golden (the empty grids included) and
+    the counters; per gap, from the acceptance of its first beat: the last empty grid of the
+    gap (with the RESET: the flush grid) leaves, and every later beat is accepted, within
+    silence_bound(channels, grids) (contracts "Silence"). Costs are logged."""
+    tb = TopTB(dut)
+    await tb.start()
+    cfg = tb.cfg
+    tw = cfg.time_window_us
+    ch_us, per = cfg.tick_us * 4, cfg.tick_us * cfg.ticks_per_output
+
+    def data(seed, t_start):
+        b = random_stream(cfg, 150, seed=tb.seed + seed, windows=0.4)[:-1]
+        b = _shift(b, t_start - int(packing.unpack_input(b)["t"][0]))
+        end = advance_to_period_end(cfg, int(packing.unpack_input(b)["t"][-1]))
+        return np.concatenate([b, end]), int(packing.unpack_input(end)["t"][0])
+
+    parts, gaps = [], []                  # gaps: (part index, silent us, channels, grids)
+    b, t_a = data(61, 0)
+    parts.append(b)
+    for seed, gap, steps in ((62, tw, 1), (63, 10 * tw, 1), (64, 100 * tw, 10)):
+        t_b = t_a + gap
+        steps_b = [_advance(t_a + k * gap // steps) for k in range(1, steps)]
+        b, t_end = data(seed, t_b)
+        gaps.append((len(parts), gap, int(t_b / ch_us) - int(t_a / ch_us),
+                     int(t_b / per) - int(t_a / per)))
+        parts.append(np.concatenate([*steps_b, b]))
+        t_a = t_end
+    t_b = t_a + 5 * tw                    # RESET during silence: flush, then a new timeline
+    gaps.append((len(parts), 5 * tw, int(t_b / ch_us) - int(t_a / ch_us),
+                 int(t_b / per) - int(t_a / per) + 1))
+    parts.append(np.concatenate([_advance(t_b), reset_beat()]))
+    parts.append(data(65, t_b + 3 * tw)[0])
+    beats = np.concatenate(parts)
+    run = tb.golden(beats)
+    assert expected_counters(run)["RESETS"] == 1
+    zp5 = tb.qp.layers[4].zp_out
+    assert any((g != zp5).any() for _, _, g in run.grids), "stimulus too weak: grids all zp5"
+    n_grids = [len(tb.golden(np.concatenate(parts[:i + 1])).grids) for i in range(len(parts))]
+    assert n_grids[-1] == len(run.grids)
+    tb.expect_run(run)
+    tb.accept_log = []
+    sil = dict((g[0], g) for g in gaps)
+    for i, part in enumerate(parts):
+        n0, a0 = len(tb.accept_log), len(tb.bursts)
+        budget = cycle_budget(cfg, part)
+        if i in sil:
+            budget += silence_bound(cfg, sil[i][2], sil[i][3])
+        await tb.send(part)
+        await tb.wait_grids(n_grids[i], budget)
+        if i in sil:
+            _, gap, n_ch, n_g = sil[i]
+            t0, acc = tb.accept_log[n0], tb.accept_log[n0:]
+            done = tb.beat_cycles[a0 + n_g - 1] - t0              # the gap's last grid out
+            stall = max(int(x) - int(y) for x, y in zip(acc[1:], acc[:-1]))
+            bound = silence_bound(cfg, n_ch, n_g)
+            tb.log.info("silence %d us (%d channels, %d grids): its grids out after %d cycles "
+                        "(first %d, then %.2f per grid), longest input stall %d (the data "
+                        "after it included); bound %d", gap, n_ch, n_g, done,
+                        tb.beat_cycles[a0] - t0, (done - tb.beat_cycles[a0] + t0) / (n_g - 1),
+                        stall, bound)
+            assert done <= bound, f"gap of {n_ch} channels: grids out after {done} cycles > " \
+                f"bound {bound}"
+            if len(acc) == 2:                                    # ADVANCE, RESET
+                assert stall <= bound, f"RESET after the silence waited {stall} > {bound}"
+        for _ in range(100):                                    # idle before the next gap
+            if await tb.read_reg("STATUS") & 1:
+                break
+            await tb.cycles(500)
+    await tb.cycles(2000)
+    assert len(tb.bursts) == len(run.grids), f"{len(tb.bursts)} grids, golden {len(run.grids)}"
+    assert not tb.sb.expected and not tb.sb.received
+    check_predictions(cfg, tb.qp, run, tb.bursts)
+    cnt = await tb.counters()
+    for k, v in expected_counters(run).items():
+        assert cnt[k] == v, f"{k}: register says {cnt[k]}, golden {v}"
+    assert await tb.read_reg("STATUS") & 4 == 0, "internal error flag"
+    tb.sb.finish()
+
+
 def watch_busy(dut, tb) -> dict[int, list[int]]:
     """Start monitors of conv2..5's busy_o (probes build): per layer the lengths in cycles of
     its busy pulses (one per channel sweep), appended as they end."""
@@ -1132,6 +1247,13 @@ def test_efgcn_top_tiny(config):
     run_top(config, "verilator", RELIABILITY if config == "tiny-32" else
             ["registers", "full_pipeline", "continuous"],
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
+
+
+@pytest.mark.parametrize("config", ["tiny-32", "tiny-32-skip-overlap"])
+def test_efgcn_top_silence(config):
+    """Silent gaps (1, 10, 100 windows; ADVANCE steps) and a RESET during silence: bit-exact,
+    and each gap's stall within the stated cycle bound (contracts "Silence")."""
+    run_top(config, "verilator", ["silence"])
 
 
 @pytest.mark.parametrize("config", ["tiny-32-skip", "tiny-32-overlap", "tiny-32-skip-overlap"])

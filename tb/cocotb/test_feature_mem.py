@@ -74,6 +74,7 @@ class FmTB(TB):
             getattr(dut, n).value = 0
         self.read_gap = 0.0
         self.write_gap = 0.0
+        self.p_words: dict[int, int] = {}     # words of block P's channel (clean after init)
 
     # ---- stimulus ------------------------------------------------------------------------
     def words(self, kind: str, seg: int, index: int) -> dict[int, int]:
@@ -146,6 +147,8 @@ class FmTB(TB):
         await wait_value(d.ch_valid_o, 1)
         first = int(d.ch_first_o.value)
         assert first == (prev is None), f"ch_first_o {first}, expected {int(prev is None)}"
+        empty = int(d.ch_empty_o.value)           # closed channel: empty iff never written
+        assert empty == int(not cur), f"ch_empty_o {empty} for a channel of {len(cur)} words"
         addrs = list(range(self.depth))
         self.rng.shuffle(addrs)
         pending = False
@@ -172,7 +175,12 @@ class FmTB(TB):
         await FallingEdge(self.clk)
         d.ch_done_i.value = 0
         await ReadOnly()
-        assert int(d.ch_valid_o.value) == 0 and int(d.close_ready_o.value) == 0
+        # block P (the channel consumed before this one, whatever the first flag) is cleared
+        # only if it was written: a clean block is all-zero already (close_ready_o at once)
+        dirty = bool(self.p_words)
+        self.p_words = cur
+        assert int(d.ch_valid_o.value) == 0 and int(d.close_ready_o.value) == int(not dirty), \
+            f"close_ready_o {int(d.close_ready_o.value)} after done, block P dirty {dirty}"
 
     def _cdata(self):
         d = self.dut
@@ -180,6 +188,7 @@ class FmTB(TB):
 
     async def start(self) -> None:
         await self.reset()
+        self.p_words: dict[int, int] = {}     # words of block P's channel (clean after init)
         await wait_value(self.dut.init_o, 0)
 
 
@@ -298,6 +307,36 @@ async def fm_overrun(dut):
     assert int(dut.overrun_o.value) == 1 and int(dut.overrun_cnt_o.value) == n
 
 
+@cocotb.test
+async def fm_clean_clear(dut):
+    """Silence: a block that received no write since its last clear is not cleared again.
+    From ch_done_i to close_ready_o: 0 cycles when block P is clean (after init, after an
+    empty channel), exactly DEPTH when it was written; ch_empty_o marks the empty closed
+    channels; every read exact (the skipped clears leave zeros, as a clear would)."""
+    tb = FmTB(dut)
+    await tb.start()
+    full = tb.words("full", 0, 0)
+    seq = [(full, True), ({}, False), ({}, False), ({}, False), (tb.words("random", 0, 4), False),
+           ({}, False), ({}, True), ({}, False)]
+    want = [0, tb.depth, 0, 0, 0, tb.depth, 0, 0]   # P = the channel before: written or not
+    got = []
+    prev = None
+    for words, first in seq:
+        await tb.produce(words, rmw=False)
+        await tb.close(first)
+        await tb.consume(words, None if first else prev)
+        k = 0
+        while not int(dut.close_ready_o.value):
+            await RisingEdge(tb.clk)
+            await ReadOnly()
+            k += 1
+        got.append(k)
+        prev = words
+    assert got == want, f"done -> close_ready_o cycles {got}, want {want}"
+    assert int(dut.init_err_o.value) == 0 and int(dut.overrun_cnt_o.value) == 0
+    tb.sb.finish()
+
+
 OVERLAP = os.environ.get("EFGCN_FM_OVERLAP") == "1"
 
 
@@ -371,6 +410,8 @@ async def fm_early(dut, polite):
             r = int(d.ch_rows_o.value)
             if r > g or (r == g and not int(d.chv_q.value)):
                 raise AssertionError(f"ch_rows_o {r} before the close (SIZE {g})")
+            if int(d.ch_empty_o.value) and not int(d.chv_q.value):
+                raise AssertionError("ch_empty_o high on an open (early) channel")
 
     mon = cocotb.start_soon(rows_check())
     await gather(producer(), consumer())

@@ -7,8 +7,9 @@ adjacency, features) and every output close (first flag) goes through its own in
 scoreboard; channel sequences: random, empty, full (every vertex, every adjacency bit),
 border ring, sparse, segment starts (first: no predecessor), channels from a golden pipeline
 run, output back-pressure, close back-pressure, and early closes (overrun flag and counter,
-results still exact). Sweep cost: busy_o lasts exactly 9*DIM/M*G^2 + PIPE_OVERHEAD cycles;
-for an instance with SKIP = 1 (4th tuple field; efgcn_cfg_pkg::SKIP_EMPTY, suffix -skip)
+results still exact). Sweep cost: busy_o lasts exactly 9*DIM/M*G^2 + PIPE_OVERHEAD cycles
+for a channel with at least one vertex and EMPTY_BUSY for an empty one (every schedule;
+conv_empty_channels: empty channels between full ones); for an instance with SKIP = 1 (4th tuple field; efgcn_cfg_pkg::SKIP_EMPTY, suffix -skip)
 exactly #absent + 9*DIM/M*#present + PIPE_OVERHEAD, counted from each channel's contents;
 conv_skip_edges adds channels that stress the skip path (only the first / only the last
 vertex present, a checkerboard, alternating rows). Instances with overlap = 1 (5th field)
@@ -32,7 +33,7 @@ from pathlib import Path
 import cocotb
 import numpy as np
 import pytest
-from cocotb.triggers import FallingEdge, RisingEdge, Timer, gather
+from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, Timer, gather
 from cocotb.utils import get_sim_time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
@@ -43,6 +44,7 @@ from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
 from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
 
 PIPE_OVERHEAD = 9    # busy cycles per channel beyond 9*DIM/M*G^2: drain 7, done 1, close 1
+EMPTY_BUSY = 2       # busy cycles of an empty input channel (no sweep): done 1, close 1
 SELF_BIT = 1 << 4    # adjacency bit 4: the vertex exists (contracts §6)
 
 
@@ -72,6 +74,7 @@ class Conv:
         self.out_stall = self.close_stall = 0.0
         self.out_burst = 0
         self.busy: list[int] = []
+        self.opened: list[int] = []                 # open_o with each busy_o rise
         self.rises = 0                              # busy_o rising edges (sweep starts)
         self.sig("out_ready_i").value = 1
         self.sig("oclose_ready_i").value = 1
@@ -123,6 +126,8 @@ class Conv:
             await RisingEdge(b)
             self.rises += 1
             t0 = get_sim_time("ns")
+            await ReadOnly()
+            self.opened.append(int(self.sig("open").value))
             await FallingEdge(b)
             self.busy.append(round((get_sim_time("ns") - t0) / 5))
 
@@ -138,10 +143,13 @@ class Conv:
 
     def busy_want(self, ch) -> int:
         """busy_o cycles of one channel: the dense sweep, or with SKIP 1 per absent vertex
-        and 9*DIM/M per present one (bit 4 of the channel's adjacency), plus the drain."""
+        and 9*DIM/M per present one (bit 4 of the channel's adjacency), plus the drain;
+        an empty channel (no vertex) EMPTY_BUSY in every schedule."""
+        present = int(np.count_nonzero(np.asarray(ch.adj) & SELF_BIT))
+        if present == 0:
+            return EMPTY_BUSY
         if not self.skip:
             return self.sweep + PIPE_OVERHEAD
-        present = int(np.count_nonzero(np.asarray(ch.adj) & SELF_BIT))
         return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
 
     def expect(self, chans, golden_out=None):
@@ -208,6 +216,26 @@ async def conv_mixed_channels(dut):
         assert int(c.sig("overrun_cnt_o").value) == 0
     tb.log.info("busy cycles per channel: %s",
                 [(c.layer, c.m, c.skip, c.busy) for c in tb.convs])
+
+
+@cocotb.test
+async def conv_empty_channels(dut):
+    """Silence: empty channels between full ones (after a full one, runs of empties, a
+    segment start on an empty channel, a full one after empties) cost exactly EMPTY_BUSY
+    cycles each with no record, whatever their predecessor holds; the full ones keep their
+    exact busy (the dense sweep, 9*DIM/M*G^2 + 9) and every record and close is exact."""
+    tb = ConvTB(dut)
+    await tb.start()
+    kinds = ["full", "empty", "full", "empty", "empty", "empty", "full", "empty"]
+    chains = [c.chain(kinds, seg_every=5) for c in tb.convs]
+    await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
+    for c in tb.convs:
+        want = [EMPTY_BUSY if k == "empty" else c.sweep + PIPE_OVERHEAD for k in kinds]
+        assert c.busy == want, f"#{c.i} (skip {c.skip}): busy {c.busy}, want {want}"
+        # open_o (row-overlap progress) stays low for an empty channel: an overlap consumer
+        # must not start on it before its close
+        assert c.opened == [int(k != "empty") for k in kinds], f"#{c.i}: open_o {c.opened}"
+        assert int(c.sig("overrun_cnt_o").value) == 0
 
 
 def _pattern_channel(c: "Conv", rng, exists, index: int):
@@ -456,14 +484,14 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed:
         wfile.write_text(text)
     return f"""
   // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}
-  logic ch_valid_{i}, ch_first_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
+  logic ch_valid_{i}, ch_first_{i}, ch_empty_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
   logic [{aw - 1}:0] c_addr_{i};
   logic [{wi - 1}:0] c_cur_{i}, c_prev_{i}, p_rdata_{i};
   logic [{g.bit_length() - 1}:0] ch_rows_{i}, rows_{i};
   feature_mem #(.DEPTH({g * g}), .WIDTH({wi}), .STYLE("block"), .OVERLAP(1'b{ov}),
     .ROWS({g})) u_fm_{i} (
     .p_open_i(p_open_i_{i}), .p_open_first_i(p_open_first_i_{i}), .p_rows_i(p_rows_i_{i}),
-    .ch_rows_o(ch_rows_{i}),
+    .ch_rows_o(ch_rows_{i}), .ch_empty_o(ch_empty_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .p_addr_i(p_addr_i_{i}), .p_rd_i(1'b0),
     .p_rdata_o(p_rdata_{i}), .p_we_i(p_we_i_{i}), .p_wdata_i(p_wdata_i_{i}),
     .close_valid_i(close_valid_i_{i}), .close_ready_o(close_ready_o_{i}),
@@ -479,7 +507,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed:
     .OVERLAP(1'b{ov})) u_conv_{i} (
     .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
-    .in_done_o(ch_done_{i}), .rd_o(c_rd_{i}), .rd_addr_o(c_addr_{i}), .rd_cur_i(c_cur_{i}),
+    .in_empty_i(ch_empty_{i}), .in_done_o(ch_done_{i}), .rd_o(c_rd_{i}), .rd_addr_o(c_addr_{i}), .rd_cur_i(c_cur_{i}),
     .rd_prev_i(c_prev_{i}), .out_valid_o(out_valid_o_{i}), .out_ready_i(out_ready_i_{i}),
     .out_addr_o(out_addr_o_{i}), .out_adj_o(out_adj_o_{i}), .out_feat_o(out_feat_o_{i}),
     .close_valid_o(oclose_valid_o_{i}), .close_ready_i(oclose_ready_i_{i}),
