@@ -3,26 +3,34 @@
 The event half keeps up with any stream the input FIFO accepts (II cycles per event), so the
 latency a user sees is the synchronous half's: conv2 and conv3 sweep a pool1 channel, pool2
 joins two conv3 channels, conv4 and conv5 sweep it, the final pool joins P_out conv5 channels
-into a grid and out_serialise sends 2·dim5 beats. This module replays that schedule per channel
-from the golden model's channel contents, with the per-channel busy cycles the RTL tests assert
-exactly (tb/cocotb/test_u_sync_conv.py, test_efgcn_top.py):
+into a grid and out_serialise sends 2·dim5 beats. This module replays that schedule channel by
+channel from the number of vertices present in each pool1 / pool2 channel, with the per-channel
+busy cycles the RTL tests assert exactly (tb/cocotb/test_u_sync_conv.py, test_efgcn_top.py):
 
-* paper schedule: 9·dim/m·SIZE² + 9 cycles per channel, present vertices or not;
-* ``-skip``: #absent + 9·dim/m·#present + 9.
+* a channel with vertices, paper schedule: 9·dim/m·SIZE² + 9 cycles, whatever it holds;
+* a channel with vertices, ``-skip``: #absent + 9·dim/m·#present + 9;
+* an empty channel: EMPTY_CHANNEL_CYCLES (the sweep is skipped, rtl/sv/u_sync_conv.sv).
 
-A layer starts a channel when its input is complete and it has finished the previous one.
-Fixed pipeline delays between stages (tens of cycles, well under 0.1 % of a sweep) are not
-modelled. ``-overlap`` (row-level overlap of consumer and producer) is not modelled: asking for
-it raises ValueError. The model is checked against the RTL's measured latencies in
-tests/test_cycle_model.py.
+A layer starts a channel when its input is complete and it has finished the previous one; a
+pool1 channel closes at its end in real time, (c + 1 − c0)·ΔT(conv2) cycles after the
+segment's first channel c0 opened. Fixed hand-offs between stages (a few hundred cycles, under
+0.5 % of a paper-size latency) are not modelled, so the model is a slight lower bound;
+tests/test_cycle_model.py holds it against latencies the RTL measured. ``-overlap`` (a
+consumer starts on rows its producer finished) is not modelled: asking for it raises
+ValueError.
+
+`LatencyModel` is fed as the golden model runs (`efgcn.golden.pipeline.stream(...,
+observer=model)`), in O(1) memory; `grid_timing` replays a finished `pipeline.run` record.
 """
 from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from efgcn.config import Config
+
+# Busy cycles of a sync conv on a channel without any vertex (u_sync_conv EMPTY_BUSY: the
+# sweep is skipped, done and close only; test_u_sync_conv conv_empty_channels asserts it).
+EMPTY_CHANNEL_CYCLES = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,6 +39,8 @@ class GridTiming:
     period: int
     close_cycle: int        # the period's last pool1 channel closes (its end, real-time stream)
     done_cycle: int         # last output beat of the grid
+    count: int = 1          # identical periods this entry stands for (a silence)
+
     @property
     def latency_cycles(self) -> int:
         return self.done_cycle - self.close_cycle
@@ -38,59 +48,86 @@ class GridTiming:
 
 def channel_busy(cfg: Config, layer: int, present: int) -> int:
     """Busy cycles of sync conv `layer` (2..5) on one channel with `present` vertices."""
+    if present == 0:
+        return EMPTY_CHANNEL_CYCLES
     per_vertex = cfg.cycles_per_vertex(layer)
-    total = cfg.size(layer) ** 2
     if cfg.skip_empty:
-        return (total - present) + per_vertex * present + 9
-    return per_vertex * total + 9
+        return (cfg.size(layer) ** 2 - present) + per_vertex * present + 9
+    return per_vertex * cfg.size(layer) ** 2 + 9
 
 
-def _chain(cfg: Config, layers: tuple[int, int], ready: np.ndarray, present: np.ndarray) -> np.ndarray:
-    """Two sync convs in a row over channels in order: finish cycles of the second."""
-    for layer in layers:
-        fin, prev = np.empty_like(ready), 0
-        for i, (r, n) in enumerate(zip(ready, present)):
-            prev = max(int(r), prev) + channel_busy(cfg, layer, int(n))
-            fin[i] = prev
-        ready = fin
-    return ready
+class LatencyModel:
+    """Observer of the golden model's synchronous half (pool1 / pool2 channels in the order the
+    golden model forms them); collects one `GridTiming` per output grid in `timings`."""
+
+    def __init__(self, cfg: Config):
+        if cfg.overlap:
+            raise ValueError(f"{cfg.name}: the cycle model covers the paper and -skip "
+                             "schedules, not -overlap (measure it with the RTL: efgcn sim)")
+        self.cfg = cfg
+        self.dt2 = cfg.delta_t_cycles(2)
+        self.beats = 2 * cfg.dim(5)
+        self.timings: list[GridTiming] = []
+        self._seg = None
+
+    def _start(self, seg: int, c: int) -> None:
+        self._seg, self.base = seg, c
+        self.free = {2: 0, 3: 0, 4: 0, 5: 0}        # cycle each layer finishes its last channel
+        self.fin3: dict[int, int] = {}
+        self.fin5: dict[int, int] = {}
+
+    def _close_cycle(self, c: int) -> int:
+        return (c - self.base + 1) * self.dt2
+
+    def _run(self, layer: int, ready: int, present: int) -> int:
+        self.free[layer] = max(ready, self.free[layer]) + channel_busy(self.cfg, layer, present)
+        return self.free[layer]
+
+    def pool1(self, seg: int, c: int, present: int) -> None:
+        if seg != self._seg:
+            self._start(seg, c)
+        done2 = self._run(2, self._close_cycle(c), present)
+        self.fin3[c] = self._run(3, done2, present)
+
+    def pool2(self, seg: int, i: int, present: int) -> None:
+        ready = self.fin3.pop(2 * i + 1)
+        self.fin3.pop(2 * i, None)
+        done4 = self._run(4, ready, present)
+        self.fin5[i] = self._run(5, done4, present)
+        f = self.cfg.p_out
+        if (i + 1) % f == 0 and all(j in self.fin5 for j in range(i + 1 - f, i + 1)):
+            done = max(self.fin5.pop(j) for j in range(i + 1 - f, i + 1)) + self.beats
+            self.timings.append(GridTiming(seg, i // f, self._close_cycle(2 * i + 1), done))
+
+    def silence(self, seg: int, c: int, periods: int) -> None:
+        """`periods` empty output periods from pool1 channel c (every layer idle on empty
+        channels): the first is replayed channel by channel, the others cost the same."""
+        if seg != self._seg:
+            self._start(seg, c)
+        cpo = self.cfg.ticks_per_output // 4
+        for j in range(c, c + cpo):
+            self.pool1(seg, j, 0)
+            if j % 2:
+                self.pool2(seg, j // 2, 0)
+        first = self.timings.pop()
+        self.timings.append(dataclasses.replace(first, count=periods))
+        shift = (periods - 1) * cpo * self.dt2
+        self.free = {k: v + shift for k, v in self.free.items()}
+
+    def worst(self) -> GridTiming | None:
+        return max(self.timings, key=lambda t: t.latency_cycles, default=None)
 
 
 def grid_timing(cfg: Config, pool1, pool2) -> list[GridTiming]:
-    """Per output grid: close and done cycles, from a golden run's pool1 and pool2 channels
-    (`efgcn.golden.pipeline.run(...).pool1` / `.pool2`, one record per closed channel with
-    `seg`, `index`, `exists`). Channel c closes at its end in real time:
-    (c + 1)·ΔT(conv2) cycles after the segment's time origin."""
-    if cfg.overlap:
-        raise ValueError(f"{cfg.name}: the cycle model covers the paper and -skip schedules, "
-                         "not -overlap (measure it with the RTL: efgcn bench latency)")
-    dt2 = cfg.delta_t_cycles(2)
-    out: list[GridTiming] = []
-    for seg in sorted({int(c.seg) for c in pool1}):
-        p1 = sorted((c for c in pool1 if c.seg == seg), key=lambda c: c.index)
-        p2 = {c.index: c for c in pool2 if c.seg == seg}
-        if not p1:
-            continue
-        base = p1[0].index
-        close = np.array([(c.index - base + 1) * dt2 for c in p1], np.int64)
-        done3 = _chain(cfg, (2, 3), close, np.array([int(c.exists.sum()) for c in p1]))
-        fin3 = {c.index: int(f) for c, f in zip(p1, done3)}
-        idx2 = sorted(i for i in p2 if 2 * i in fin3 and 2 * i + 1 in fin3)
-        if not idx2:
-            continue
-        ready2 = np.array([fin3[2 * i + 1] for i in idx2], np.int64)
-        done5 = _chain(cfg, (4, 5), ready2, np.array([int(p2[i].exists.sum()) for i in idx2]))
-        fin5 = dict(zip(idx2, (int(v) for v in done5)))
-        beats = 2 * cfg.dim(5)
-        per_grid = cfg.p_out
-        for k in sorted({i // per_grid for i in idx2}):
-            members = [k * per_grid + j for j in range(per_grid)]
-            if not all(i in fin5 for i in members):
-                continue
-            last1 = 2 * members[-1] + 1
-            out.append(GridTiming(seg, k, int((last1 - base + 1) * dt2),
-                                  max(fin5[i] for i in members) + beats))
-    return out
+    """Per output grid, from a finished `efgcn.golden.pipeline.run(...)` record's `pool1` and
+    `pool2` channels (each with `seg`, `index`, `exists`), one entry per grid."""
+    model = LatencyModel(cfg)
+    p2 = {(c.seg, c.index): c for c in pool2}
+    for c in pool1:
+        model.pool1(c.seg, c.index, int(c.exists.sum()))
+        if c.index % 2 and (c.seg, c.index // 2) in p2:
+            model.pool2(c.seg, c.index // 2, int(p2[(c.seg, c.index // 2)].exists.sum()))
+    return model.timings
 
 
 def cycles_to_us(cfg: Config, cycles: int) -> float:

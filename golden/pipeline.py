@@ -175,8 +175,10 @@ class _SyncHalf:
     """conv2, conv3, pool2, conv4, conv5, the final pool and the head. Channels are pushed in
     order; an empty channel is None and costs O(1)."""
 
-    def __init__(self, cfg: Config, params: QuantParams, rec: GoldenRun | None, out: list):
+    def __init__(self, cfg: Config, params: QuantParams, rec: GoldenRun | None, out: list,
+                 observer=None):
         self.cfg, self.params, self.rec, self.out = cfg, params, rec, out
+        self.obs = observer           # e.g. efgcn.cycle_model.LatencyModel: channel sizes
         lp = params.layers
         self.lp = {i: lp[i - 1] for i in range(2, 6)}
         self.zp_in = {i: params.zp_in(i) for i in range(2, 6)}
@@ -244,6 +246,8 @@ class _SyncHalf:
     # -- the chain
     def push(self, seg: int, c: int, p1: Channel | None) -> None:
         self._keep("pool1", seg, c, p1)
+        if self.obs is not None:
+            self.obs.pool1(seg, c, 0 if p1 is None else int(np.count_nonzero(p1.exists)))
         c2 = self._conv(2, seg, c, p1)
         self._keep("conv2", seg, c, c2)
         c3 = self._conv(3, seg, c, c2)
@@ -260,6 +264,8 @@ class _SyncHalf:
 
     def _push2(self, seg: int, i: int, p2: Channel | None) -> None:
         self._keep("pool2", seg, i, p2)
+        if self.obs is not None:
+            self.obs.pool2(seg, i, 0 if p2 is None else int(np.count_nonzero(p2.exists)))
         c4 = self._conv(4, seg, i, p2)
         self._keep("conv4", seg, i, c4)
         c5 = self._conv(5, seg, i, c4)
@@ -297,6 +303,8 @@ class _SyncHalf:
     def skip(self, seg: int, c: int, n: int) -> None:
         """n empty output periods from channel c (can_skip holds): one run item per stage."""
         cpo, k0 = self.cpo, c // self.cpo
+        if self.obs is not None:
+            self.obs.silence(seg, c, n)
         pred = self.head.push(seg, k0, self.zp_grid) if self.head is not None else None
         if self.rec is not None:
             for name, first, count in (("pool1", c, n * cpo), ("conv2", c, n * cpo),
@@ -329,7 +337,7 @@ class _Core:
     they complete (consume it fully before the next chunk)."""
 
     def __init__(self, cfg: Config, params: QuantParams, record: bool = False,
-                 reference_graph: bool = False):
+                 reference_graph: bool = False, observer=None):
         params.check(cfg)
         self.cfg, self.params, self.reference = cfg, params, reference_graph
         self.norm = instage.Normaliser(cfg)
@@ -343,7 +351,7 @@ class _Core:
             self.rec = GoldenRun(cfg, params, None, None, None, None, None,
                                  counters=self.counters)
             self.parts: dict[str, list] = {k: [] for k in ("ev", "ops", "rec", "f1", "ri", "rw")}
-        self.sync = _SyncHalf(cfg, params, self.rec, self.out)
+        self.sync = _SyncHalf(cfg, params, self.rec, self.out, observer)
         self.cpo = instage.channels_per_output(cfg)
 
     def feed(self, fields):
@@ -448,8 +456,9 @@ class GoldenStream:
     """Iterator over the output periods of a stream (see `stream`); `counters` holds the
     totals so far (complete once the iterator is exhausted)."""
 
-    def __init__(self, cfg, params, events, beats, progress: bool, runs: bool, chunk: int):
-        self._core = _Core(cfg, params)
+    def __init__(self, cfg, params, events, beats, progress: bool, runs: bool, chunk: int,
+                 observer=None):
+        self._core = _Core(cfg, params, observer=observer)
         self.counters = self._core.counters
         self._it = self._periods(cfg, events, beats, progress, runs, chunk)
 
@@ -489,15 +498,17 @@ class GoldenStream:
 
 def stream(cfg: Config, params: QuantParams, events: np.ndarray | None = None,
            beats: np.ndarray | None = None, *, progress: bool = False, runs: bool = False,
-           chunk: int = CHUNK) -> GoldenStream:
+           chunk: int = CHUNK, observer=None) -> GoldenStream:
     """The golden model over a stream of any length in bounded memory: yields a `Period` per
     output grid, in order, as the input is consumed. `events`: an efgcn.events array (the host
     conversion to beats inserts ADVANCE beats into gaps of 2^31 us or more); `beats`: packed
     input beats as the core receives them. runs=True: a run of identical empty periods comes
     as one `PeriodRun`. progress=True: a tqdm bar on stderr (only after 2 s; none without
     tqdm installed).
-    The returned iterator's `.counters` (a `Counters`) holds the totals."""
-    return GoldenStream(cfg, params, events, beats, progress, runs, chunk)
+    The returned iterator's `.counters` (a `Counters`) holds the totals. observer: called as
+    the synchronous half forms channels — `.pool1(seg, c, present)`, `.pool2(seg, i, present)`
+    (vertex counts) and `.silence(seg, c, periods)` — e.g. efgcn.cycle_model.LatencyModel."""
+    return GoldenStream(cfg, params, events, beats, progress, runs, chunk, observer)
 
 
 def run(cfg: Config, params: QuantParams, events: np.ndarray | None = None,

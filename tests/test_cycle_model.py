@@ -73,9 +73,22 @@ def test_paper_schedule_ignores_content_and_skip_does_not():
 
 
 def test_channel_busy_matches_the_rtl_formulas():
+    """The busy counts the RTL tests assert (u_sync_conv header, test_u_sync_conv): a channel with
+    a vertex 9·dim/m·G² + 9 (paper) or #absent + 9·dim/m·#present + 9 (-skip), an empty one 2."""
     cfg, skip = get_config("b-128-100ms"), get_config("b-128-100ms-skip")
-    assert cm.channel_busy(cfg, 2, 0) == 9 * 32 * 32 * 32 + 9
+    assert cm.channel_busy(cfg, 2, 1) == 9 * 32 * 32 * 32 + 9
     assert cm.channel_busy(skip, 2, 100) == (1024 - 100) + 288 * 100 + 9
+    assert cm.channel_busy(cfg, 4, 0) == cm.channel_busy(skip, 2, 0) == 2
+
+
+def test_a_silence_is_one_entry_with_the_empty_periods_latency():
+    cfg = get_config("tiny-32")
+    model = cm.LatencyModel(cfg)
+    model.silence(0, 0, 1000)
+    (t,) = model.timings
+    assert t.count == 1000
+    # every layer skips its empty channel (2 cycles), then the grid's 2·dim5 beats
+    assert t.latency_cycles == 4 * cm.EMPTY_CHANNEL_CYCLES + 2 * cfg.dim(5)
 
 
 def test_overlap_is_refused_with_a_reason():
@@ -83,3 +96,22 @@ def test_overlap_is_refused_with_a_reason():
     r = pipeline.run(cfg, quant.random_params(cfg, 1), events=bench_period(cfg))
     with pytest.raises(ValueError, match="not -overlap"):
         cm.grid_timing(cfg, r.pool1, r.pool2)
+
+
+def test_streaming_observer_equals_the_record_replay():
+    """pipeline.stream(observer=LatencyModel) gives the timings grid_timing reads off a
+    pipeline.run record, silences included (one entry standing for `count` periods)."""
+    cfg = get_config("tiny-32")
+    ev = bench_period(cfg)
+    gap = E.make_events([3], [4], [int(ev["t"][-1]) + 40 * cfg.time_window_us], [1])
+    ev = E.concat(ev, gap, E.advance(int(gap["t"][0]) + cfg.time_window_us))
+    qp = quant.random_params(cfg, 1)
+    model = cm.LatencyModel(cfg)
+    items = list(pipeline.stream(cfg, qp, events=ev, runs=True, observer=model))
+    assert any(getattr(i, "count", 1) > 1 for i in items), "the gap must come as a silence run"
+    streamed = [(t.seg, t.period + j, t.latency_cycles) for t in model.timings
+                for j in range(t.count)]
+    r = pipeline.run(cfg, qp, events=ev)
+    replayed = [(t.seg, t.period, t.latency_cycles) for t in cm.grid_timing(cfg, r.pool1, r.pool2)]
+    assert streamed == replayed
+    assert len(streamed) == len(r.grids)

@@ -1,10 +1,13 @@
 """`efgcn golden run`: the whole accelerator's bit-exact golden model on an event file, with a
 trained bundle (or random parameters), one prediction per output period, the per-segment
-verdict against `--expect`, and the hardware latency from the cycle model."""
+verdict against `--expect`, and the hardware latency from the cycle model. Streams: memory
+stays bounded whatever the file's length or silences (efgcn.golden.pipeline.stream)."""
 from __future__ import annotations
 
 import json
 import sys
+
+from efgcn.cli._progress import add_flag
 
 
 def _load_model(args):
@@ -28,44 +31,57 @@ def _load_model(args):
              "nothing (try --model synth-b)"])
 
 
-def _segment_verdicts(preds, end_period: dict, expect: list[str] | None,
-                      names: list[str]) -> list[dict]:
-    """Per segment, the prediction of the period in which its time ends (`_end_periods`); in
-    sample mode (events, ADVANCE(TW), RESET) that is the period covering the whole window."""
-    by_seg: dict = {}
-    for p in preds:
-        by_seg.setdefault(p.seg, []).append(p)
-    out = []
-    for i, seg in enumerate(sorted(by_seg)):
-        ps = by_seg[seg]
-        upto = [p for p in ps if p.period <= end_period.get(seg, ps[-1].period)]
-        p = (upto or ps)[-1]
-        row = {"segment": seg, "period": p.period, "predicted": names[p.label]}
-        if expect is not None:
-            row["expected"] = expect[i] if i < len(expect) else None
-            row["correct"] = row["expected"] == row["predicted"]
-        out.append(row)
-    return out
-
-
-def _end_periods(cfg, ev) -> dict:
-    """Segment (RESETs before it) -> output period of its last timed record, a record exactly on
-    a period boundary counting to the period before (an ADVANCE to the window's end closes the
-    window, it does not start the next one). Time as the core extends it: the segment's first
-    32-bit timestamp plus the steps (contracts §3)."""
+def end_periods(cfg, ev) -> dict:
+    """Segment (number of RESETs before it) -> output period of its last timed record, a record
+    exactly on a period boundary counting to the period before (an ADVANCE to the window's end
+    closes the window, it does not start the next one). Time as the core extends it: the
+    segment's first 32-bit timestamp plus the steps (contracts §3)."""
     import numpy as np
 
     from efgcn import events as E
     kind = ev["kind"]
-    seg = np.cumsum(kind == E.KIND_RESET) - (kind == E.KIND_RESET)
-    timed = kind != E.KIND_RESET
-    out: dict = {}
-    for s in np.unique(seg[timed]):
-        t = ev["t"][timed & (seg == s)].astype(object)
-        now = t[-1] - t[0] + t[0] % (1 << 32)
+    reset = kind == E.KIND_RESET
+    seg = np.cumsum(reset) - reset
+    idx = np.flatnonzero(~reset)
+    if not idx.size:
+        return {}
+    segs = seg[idx]
+    first = idx[np.r_[True, segs[1:] != segs[:-1]]]
+    last = idx[np.r_[segs[1:] != segs[:-1], True]]
+    out = {}
+    for f, la in zip(first.tolist(), last.tolist()):
+        t0, t1 = int(ev["t"][f]), int(ev["t"][la])
+        now = t1 - t0 + t0 % (1 << 32)
         tick = max(now - 1, 0) * cfg.beta // cfg.time_window_us
-        out[int(s)] = int(tick // cfg.ticks_per_output)
+        out[int(seg[f])] = tick // cfg.ticks_per_output
     return out
+
+
+class _Verdicts:
+    """Per segment, the prediction of the period in which its time ends (`end_periods`); in
+    sample mode (events, ADVANCE(TW), RESET) the period that covers the whole window."""
+
+    def __init__(self, ends: dict, names: list[str]):
+        self.ends, self.names, self.best = ends, names, {}
+
+    def see(self, seg: int, period: int, count: int, label: int) -> None:
+        end = self.ends.get(seg)
+        last = period + count - 1
+        if end is not None and period > end and seg in self.best:
+            return
+        k = last if end is None else min(last, max(end, period))
+        self.best[seg] = (k, self.names[label])
+
+    def rows(self, expect: list[str] | None) -> list[dict]:
+        out = []
+        for i, seg in enumerate(sorted(self.best)):
+            k, name = self.best[seg]
+            row = {"segment": seg, "period": k, "predicted": name}
+            if expect is not None:
+                row["expected"] = expect[i] if i < len(expect) else None
+                row["correct"] = row["expected"] == name
+            out.append(row)
+        return out
 
 
 def _golden_run(args) -> int:
@@ -81,70 +97,88 @@ def _golden_run(args) -> int:
             raise ValueError(f"--expect: {', '.join(unknown)} not among the model's classes "
                              f"({', '.join(names)})")
     ev, _ = E.read_events(args.file, (cfg.sensor_w, cfg.sensor_h))
-    r = pipeline.run(cfg, params, events=ev, reference_graph=args.reference)
-    period_us = float(cfg.tick_us * cfg.ticks_per_output)
     try:
-        timing = cycle_model.grid_timing(cfg, r.pool1, r.pool2)
-        timing_note = None
+        model, model_note = cycle_model.LatencyModel(cfg), None
     except ValueError as exc:
-        timing, timing_note = [], str(exc)
-    lat = {(t.seg, t.period): t.latency_cycles for t in timing}
-    verdicts = _segment_verdicts(r.predictions, _end_periods(cfg, ev), expect, names)
+        model, model_note = None, str(exc)
+    verdicts = _Verdicts(end_periods(cfg, ev), names)
+    s = pipeline.stream(cfg, params, events=ev, runs=True, progress=not args.no_progress,
+                        observer=model)
+    rows, worst = [], None
+    if not args.json:
+        print(f"{args.file}: config {cfg.name}; {model_desc}")
+        print(f"{'segment':>7} {'period':>6} {'end [ms]':>9} {'class':>10}  {'latency [ms]':>12}")
+    for item in s:
+        count = getattr(item, "count", 1)
+        lat = None
+        if model is not None and model.timings:
+            t = model.timings.pop(0)
+            lat = t.latency_cycles
+            worst = lat if worst is None else max(worst, lat)
+        p = item.prediction
+        if p is None:
+            continue
+        verdicts.see(item.seg, item.period, count, p.label)
+        row = {"segment": item.seg, "period": item.period, "count": count,
+               "end_us": int(item.end_us), "class": names[p.label],
+               "logits": [int(v) for v in p.logits], "latency_cycles": lat}
+        if args.json:
+            rows.append(row)
+        else:
+            _print_row(cfg, row)
+    c = s.counters
     summary = {
         "file": args.file, "config": cfg.name, "model": model_desc,
-        "events_accepted": int(len(r.events)),
-        "refused": {k: int(v) for k, v in r.norm.refused_counts().items()},
-        "segments": len(verdicts), "output_grids": len(r.grids),
-        "predictions": [{"segment": p.seg, "period": p.period,
-                         "end_us": int((p.period + 1) * period_us),
-                         "class": names[p.label], "logits": [int(v) for v in p.logits],
-                         "latency_cycles": lat.get((p.seg, p.period))}
-                        for p in r.predictions],
-        "verdicts": verdicts,
-        "latency_model": timing_note or ("cycle model (efgcn.cycle_model), "
-                                         f"{cfg.clock_hz / 1e6:g} MHz"),
+        "events_accepted": c.events, "refused": dict(c.refused),
+        "channels_closed": c.channels_closed, "output_grids": c.grids,
+        "predictions": rows, "verdicts": verdicts.rows(expect),
+        "worst_latency_cycles": worst,
+        "latency_model": model_note or (f"cycle model of the RTL (efgcn.cycle_model), "
+                                        f"{'-skip' if cfg.skip_empty else 'paper'} schedule, "
+                                        f"{cfg.clock_hz / 1e6:g} MHz"),
     }
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         print()
     else:
-        _print_text(cfg, summary, r, timing)
-    if expect is not None and len(expect) != len(verdicts):
+        _print_summary(cfg, summary, had_timed=bool(verdicts.ends))
+    if expect is not None and len(expect) != len(summary["verdicts"]):
         raise ValueError(f"--expect names {len(expect)} classes, the stream has "
-                         f"{len(verdicts)} segments with a prediction")
-    if expect is not None and not all(v["correct"] for v in verdicts):
+                         f"{len(summary['verdicts'])} segments with a prediction")
+    if expect is not None and not all(v["correct"] for v in summary["verdicts"]):
         return 1
     return 0
 
 
-def _print_text(cfg, s: dict, r, timing) -> None:
-    print(f"{s['file']}: {s['events_accepted']} events accepted"
-          + (f", refused {s['refused']}" if any(s["refused"].values()) else "")
-          + f"; config {cfg.name}; {s['model']}")
-    if not s["predictions"]:
+def _print_row(cfg, row: dict) -> None:
+    lc = row["latency_cycles"]
+    lat = "-" if lc is None else f"{lc / cfg.clock_hz * 1e3:.3f}"
+    k = str(row["period"]) if row["count"] == 1 else \
+        f"{row['period']}..{row['period'] + row['count'] - 1}"
+    print(f"{row['segment']:7d} {k:>6} {row['end_us'] / 1e3:9.1f} {row['class']:>10}  {lat:>12}"
+          + (f"  (silence: {row['count']} identical periods)" if row["count"] > 1 else ""))
+
+
+def _print_summary(cfg, s: dict, had_timed: bool) -> None:
+    refused = {k: v for k, v in s["refused"].items() if v}
+    print(f"{s['events_accepted']} events accepted"
+          + (f", refused {refused}" if refused else "")
+          + f"; {s['channels_closed']} channels closed; {s['output_grids']} output grids")
+    if not s["output_grids"]:
         tw4 = float(cfg.tick_us * cfg.ticks_per_output)
-        why = ("the stream has no timed record" if not len(r.norm.events) and not s["output_grids"]
+        why = ("the stream has no EVENT or ADVANCE record" if not had_timed
                else f"no output period of {tw4:g} us (TW/4) was closed: the stream must reach "
-                    "the end of a period (a later event or an ADVANCE record)")
+                    "the end of a period (a later event, an ADVANCE or a RESET record)")
         print(f"0 predictions: {why}")
-        return
-    print(f"{'segment':>7} {'period':>6} {'end [ms]':>9} {'class':>10}  {'latency [ms]':>12}")
-    for p in s["predictions"]:
-        lc = p["latency_cycles"]
-        lat = "-" if lc is None else f"{lc / cfg.clock_hz * 1e3:.3f}"
-        print(f"{p['segment']:7d} {p['period']:6d} {p['end_us'] / 1e3:9.1f} {p['class']:>10}  "
-              f"{lat:>12}")
     for v in s["verdicts"]:
         line = f"segment {v['segment']}: predicted {v['predicted']}"
         if "expected" in v:
             line += f", expected {v['expected']}: {'correct' if v['correct'] else 'WRONG'}"
         print(line)
-    if timing:
-        worst = max(t.latency_cycles for t in timing)
-        sched = "-skip schedule" if cfg.skip_empty else "paper schedule"
-        print(f"hardware latency ({sched}; {s['latency_model']}): a period's last channel "
-              f"closing -> its grid's last output beat, worst {worst:,} cycles = "
-              f"{worst / cfg.clock_hz * 1e3:.3f} ms")
+    w = s["worst_latency_cycles"]
+    if w is not None:
+        print(f"hardware latency ({s['latency_model']}): a period's last channel closing -> "
+              f"its grid's last output beat, worst {w:,} cycles = {w / cfg.clock_hz * 1e3:.3f} ms")
     else:
         print(f"hardware latency: {s['latency_model']}")
 
@@ -163,6 +197,5 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--seed", type=int, default=0, help="random integer parameters seed")
     p.add_argument("--classes", type=int, default=10, help="classes of the random parameters")
-    p.add_argument("--reference", action="store_true",
-                   help="use the per-event sequential graph reference (slow)")
+    add_flag(p)
     p.set_defaults(func=_golden_run)
