@@ -6,6 +6,7 @@ unpacked-array parameters).
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from efgcn import regmap
@@ -170,21 +171,32 @@ def params_package_text(cfg: Config, qp) -> str:
     return "\n".join(lines)
 
 
-def _write(path: Path, text: str) -> Path:
-    if not path.exists() or path.read_text() != text:
-        path.write_text(text)
-    return path
-
-
 def generate(cfg: Config, outdir: str | Path, params=None) -> list[Path]:
     """Write the configuration package and, given quantised parameters, the parameter package
     and the conv2..5 weight files into `outdir`; return the SV files in compile order.
-    Rewrites only what changed, so simulator builds stay cached."""
+    Every text is made before anything is written, then each changed file is written to a
+    temporary folder inside `outdir` and renamed into place: a failure leaves the old files
+    intact (never new conv2 files beside an old conv5 one). Unchanged files are not touched,
+    so simulator builds stay cached."""
+    import shutil
+    import tempfile
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    files = [_write(outdir / f"{PKG_NAME}.sv", package_text(cfg))]
+    texts = {f"{PKG_NAME}.sv": package_text(cfg)}
     if params is not None:
-        files.append(_write(outdir / f"{PARAMS_PKG_NAME}.sv", params_package_text(cfg, params)))
+        texts[f"{PARAMS_PKG_NAME}.sv"] = params_package_text(cfg, params)
         for i in range(2, 6):
-            _write(outdir / f"conv{i}_w.mem", weight_rom_text(params.layers[i - 1], cfg.m(i)))
-    return files
+            texts[f"conv{i}_w.mem"] = weight_rom_text(params.layers[i - 1], cfg.m(i))
+    outdir.mkdir(parents=True, exist_ok=True)
+    changed = {n: t for n, t in texts.items()
+               if not (outdir / n).is_file() or (outdir / n).read_text() != t}
+    if changed:
+        tmp = Path(tempfile.mkdtemp(prefix=".efgcn-hw-", dir=outdir))
+        try:
+            for name, text in changed.items():
+                (tmp / name).write_text(text)
+                (tmp / name).chmod(0o644)
+            for name in changed:
+                os.replace(tmp / name, outdir / name)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return [outdir / n for n in texts if n.endswith(".sv")]

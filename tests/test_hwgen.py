@@ -114,3 +114,29 @@ def test_counters_do_not_wrap_in_years():
     year = 365.25 * 24 * 3600
     assert regmap.COUNTER_MOD / 250e6 / year > 2000
     assert regmap.COUNTER_MOD / 50e6 / year > 10000
+
+
+def test_a_failing_generate_leaves_the_old_files_intact(tmp_path, monkeypatch):
+    """Every text is made before anything is written: a failure (here conv5's ROM) must not
+    leave new conv2..4 files beside the old conv5 one (a mixed model)."""
+    from efgcn import hwgen
+    cfg = get_config("tiny-32")
+    generate(cfg, tmp_path, random_params(cfg, 1))
+    old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    real = hwgen.weight_rom_text
+
+    def conv5_fails(lp, m):
+        if lp is new.layers[4]:
+            raise ValueError("conv5: injected failure")
+        return real(lp, m)
+
+    new = random_params(cfg, 2)
+    monkeypatch.setattr(hwgen, "weight_rom_text", conv5_fails)
+    with pytest.raises(ValueError, match="injected"):
+        generate(cfg, tmp_path, new)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
+    monkeypatch.setattr(hwgen, "weight_rom_text", real)
+    generate(cfg, tmp_path, new)
+    assert (tmp_path / "conv2_w.mem").read_bytes() != old["conv2_w.mem"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(old)      # no temp folder left
+    assert all(p.stat().st_mode & 0o777 == 0o644 for p in tmp_path.iterdir())
