@@ -70,8 +70,14 @@ def cycle_limit(cfg, beats: np.ndarray, pace="max") -> int:
     limit = (3 * n_close * sweep + 4 * len(beats) * cfg.ii + (n_rst + 2) * cfg.beta ** 2
              + 12 * sweep + 20_000)
     if pace == "realtime":                 # each segment's stream time span, in cycles
-        span_ticks = sum(int(t.max()) - int(t.min()) + 4 for t in
-                         (toks["tick"][toks["seg"] == s] for s in np.unique(toks["seg"])) if len(t))
+        ev = toks["kind"] == stream.TOK_EVENT
+        cl = toks["kind"] == stream.TOK_CLOSE
+        tick = np.where(ev, toks["tick"], np.where(cl, 4 * toks["chan"], -1))
+        span_ticks = 0
+        for s in np.unique(toks["seg"]):
+            t = tick[(toks["seg"] == s) & (tick >= 0)]
+            if len(t):
+                span_ticks += int(t.max()) - int(t.min()) + 4
         limit += int(span_ticks * float(cfg.tick_us) * cfg.clock_hz / 1e6)
     elif pace != "max":
         limit += int(len(beats) * cfg.clock_hz / float(pace)) + 1
