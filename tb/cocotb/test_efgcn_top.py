@@ -124,14 +124,9 @@ def heartbeats(cfg, beats: np.ndarray) -> np.ndarray:
 
 
 def expected_counters(run) -> dict:
-    toks = run.norm.tokens
-    ref = run.norm.refused_counts()
-    return {"EVENTS_IN": int(np.sum(toks["kind"] == stream.TOK_EVENT)),
-            "REFUSED_MALFORMED": ref["malformed"], "REFUSED_SENSOR": ref["out_of_sensor"],
-            "REFUSED_BACKWARDS": ref["backwards"],
-            "CHANNELS_CLOSED": int(np.sum(toks["kind"] == stream.TOK_CLOSE)),
-            "GRIDS_OUT": len(run.grids),
-            "RESETS": int(np.sum(toks["kind"] == stream.TOK_RESET))}
+    """The status counters a golden run predicts (the one definition, efgcn.sim.native)."""
+    from efgcn.sim.native import golden_counters
+    return golden_counters(run)
 
 
 def check_predictions(cfg, qp, run, bursts) -> int:
