@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from efgcn.cli._progress import add_flag, bar
+
 # Default configuration (beta, TIME_WINDOW) per file: the recorded dataset its format or its
 # sensor belongs to (paper Table 4), else the synthetic set's (beta 128, 100 ms).
 _DATASET_BY_FORMAT = {"dat": "ncars", "ncaltech-bin": "ncaltech101", "aedat": "cifar10dvs"}
@@ -56,9 +58,11 @@ def _show(args) -> int:
             if args.window is not None:
                 raise S.ShowError("--window picks one picture; an animation starts at the "
                                   "first event or at --t0")
-            info = S.animate(ev, cfg, args.animate, frames=args.frames, t0_us=args.t0,
-                             model=model, max_edges=args.max_edges or 4000, fps=args.fps,
-                             still=args.still)
+            with bar(not args.no_progress, total=args.frames, desc=f"frames of {args.animate}",
+                     unit="frame") as pb:
+                info = S.animate(ev, cfg, args.animate, frames=args.frames, t0_us=args.t0,
+                                 model=model, max_edges=args.max_edges or 4000, fps=args.fps,
+                                 still=args.still, progress=pb.update)
             print(f"wrote {args.animate}: {info['frames']} frames (output periods "
                   f"{info['periods'][0]}..{info['periods'][-1]}, TW/4 = "
                   f"{cfg.time_window_us // 4} us each)"
@@ -103,4 +107,5 @@ def register(sub) -> None:
                    "this bundle (a folder or a shipped name, e.g. synth-b) and each frame "
                    "shows its prediction")
     p.add_argument("--still", metavar="PNG", help="with --animate: also write the last frame")
+    add_flag(p)
     p.set_defaults(func=_show)

@@ -382,11 +382,13 @@ def predictions(rec: Recording, cfg: Config, model: Model, start: int, end: int)
 
 def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | None = None,
             model: Model | None = None, max_edges: int = 4000, max_points: int = 30_000,
-            fps: float = 3.0, dpi: int = 90, still=None, title: str = "") -> dict:
+            fps: float = 3.0, dpi: int = 90, still=None, title: str = "",
+            progress=None) -> dict:
     """Write an animation (.gif with Pillow, .mp4 with ffmpeg) of a sliding TIME_WINDOW moved
     by TW/4 per frame: events, event graph, and the bundle's predictions with `model`. At most
     `max_edges` edges and `max_points` vertices are drawn per frame (time per frame bounded).
-    `still`: also write the last frame as this PNG. Returns frame count and periods."""
+    `still`: also write the last frame as this PNG. `progress`: called once per frame written
+    (e.g. a tqdm bar's update). Returns frame count and periods."""
     plt = pyplot("efgcn show --animate")
     from matplotlib import animation
     from matplotlib.colors import Normalize
@@ -465,6 +467,8 @@ def animate(ev: np.ndarray, cfg: Config, out, *, frames: int = 20, t0_us: int | 
             fig.suptitle(title or f"{cfg.name}: window [{a / 1000:.1f}, {end / 1000:.1f}) "
                          f"ms, frame {j + 1}/{len(ends)}, output period k = {k}", fontsize=12)
             writer.grab_frame()
+            if progress is not None:
+                progress()
             if j == 0:
                 fig.set_layout_engine("none")      # keep the axes still from frame to frame
             shown.append(k)
