@@ -216,7 +216,7 @@ FATALS = {
     "efgcn_fifo.sv": ["local", "config"],                       # FIFO_DEPTH power of two
     "efgcn_ram_dp.sv": ["derived", "derived"],
     "efgcn_requant.sv": ["config", "bundle", "bundle", "config", "bundle"],   # ACC_W, BITS
-    "efgcn_top.sv": ["derived", "derived", "derived"],
+    "efgcn_top.sv": ["derived", "derived", "derived", "local"],   # regmap fits the port
     "feature_mem.sv": ["derived", "derived"],
     "out_serialise.sv": ["config", "config"],                   # DIM5 % 8, BITS5 (ZP: bundle)
     "u_ac_unit.sv": ["config", "local"],
