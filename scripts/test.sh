@@ -9,4 +9,5 @@ py="$here/.venv/bin/python"
 PYTHON="$py" bash scripts/lint.sh
 markers="not slow"                       # also pyproject's addopts: a bare pytest agrees
 [ "${EFGCN_LONG:-0}" = 1 ] && markers="slow or not slow"
-"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" --durations=25 -m "$markers" "$@"
+# worksteal: an idle worker takes tests queued on the other (long simulations end the run)
+"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" --dist worksteal --durations=25 -m "$markers" "$@"

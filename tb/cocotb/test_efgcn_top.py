@@ -1231,24 +1231,18 @@ RELIABILITY = ["registers", "counters", "full_pipeline", "continuous", "out_back
                "input_burst", "reset_mid_stream", "malformed"]
 
 
-def test_efgcn_top_no_events():
-    """Empty, RESET-only and ADVANCE-only streams on tiny-32 (Verilator), equal to golden."""
-    run_top("tiny-32", "verilator", ["no_events"])
-
-
+# One simulator build per configuration: the cases of a configuration run in one call (a
+# second call would rebuild the same model, and two xdist workers would share its folder).
+# no_events: empty, RESET-only and ADVANCE-only streams, equal to golden. silence: gaps of
+# 1, 10 and 100 windows (ADVANCE steps) and a RESET during silence, bit-exact, each gap's
+# stall within the stated cycle bound (contracts "Silence").
 @pytest.mark.parametrize("config", ["tiny-32", "tiny-64"])
 def test_efgcn_top_tiny(config):
-    """Full pipeline and every reliability case on the small shapes (Verilator)."""
-    run_top(config, "verilator", RELIABILITY if config == "tiny-32" else
-            ["registers", "full_pipeline", "continuous"],
+    """Full pipeline and every reliability case on the small shapes (Verilator); on tiny-32
+    also streams without events and silences."""
+    run_top(config, "verilator", RELIABILITY + ["no_events", "silence"] if config == "tiny-32"
+            else ["registers", "full_pipeline", "continuous"],
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
-
-
-@pytest.mark.parametrize("config", ["tiny-32", "tiny-32-skip-overlap"])
-def test_efgcn_top_silence(config):
-    """Silent gaps (1, 10, 100 windows; ADVANCE steps) and a RESET during silence: bit-exact,
-    and each gap's stall within the stated cycle bound (contracts "Silence")."""
-    run_top(config, "verilator", ["silence"])
 
 
 @pytest.mark.parametrize("config", ["tiny-32-skip", "tiny-32-overlap", "tiny-32-skip-overlap"])
@@ -1256,9 +1250,11 @@ def test_efgcn_top_schedule(config):
     """The latency schedules (efgcn.config skip_empty / overlap, suffixes -skip, -overlap):
     the same full pipeline, real-time and reliability checks as the paper schedule, every
     beat bit-exact with golden (the schedule must not change any result)."""
+    extra, env = [], {"EFGCN_TOP_WINDOWS": "2"}
+    if config == "tiny-32-skip-overlap":      # its silences and dense worst case, same build
+        extra, env = ["silence", "dense_sustained"], {**env, "EFGCN_TOP_DENSE_PERIODS": "2"}
     run_top(config, "verilator", ["registers", "full_pipeline", "continuous",
-                                  "out_backpressure", "reset_mid_stream"],
-            env={"EFGCN_TOP_WINDOWS": "2"})
+                                  "out_backpressure", "reset_mid_stream", *extra], env=env)
 
 
 @pytest.mark.parametrize("config", ["tiny-32-ii4"])
@@ -1271,16 +1267,17 @@ def test_efgcn_top_cadence(config):
             env={"EFGCN_TOP_WINDOWS": "2"})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", [
-    "tiny-32-skip-overlap",
-    pytest.param("s-256-50ms-skip-overlap", marks=pytest.mark.slow),    # 94 % load, paper
-    pytest.param("l-128-100ms-overlap", marks=pytest.mark.slow),        # conv3 94 % load
+    "s-256-50ms-skip-overlap",          # 94 % load, paper
+    "l-128-100ms-overlap",              # conv3 94 % load
 ])
 def test_efgcn_top_dense_budget(config):
     """Worst case of the latency schedules in steady state: every pool1 cell hit in every
     channel of two output periods, paced in real time (cocotb dense_sustained): every beat
     and prediction exact and no overrun anywhere (each layer keeps within its channel
-    period although, with overlap, its busy window starts early on its producer's rows)."""
+    period although, with overlap, its busy window starts early on its producer's rows).
+    tiny-32-skip-overlap runs it in the default suite (test_efgcn_top_schedule)."""
     run_top(config, "verilator", ["dense_sustained"],
             env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
@@ -1296,19 +1293,14 @@ def test_efgcn_top_preset(config, stim):
 
 
 @pytest.mark.icarus
-def test_efgcn_top_icarus_registers():
-    """Icarus (4-state): every output and register X-free after reset, the register map, the
-    64-bit counters (preset across 2^32, snapshot, clear)."""
-    run_top("tiny-32", "icarus", ["registers", "counters"])
-
-
-@pytest.mark.icarus
 @pytest.mark.parametrize("config", ["tiny-32", "tiny-32-skip-overlap"])
 def test_efgcn_top_icarus_short(config):
     """Icarus: one output period of a short random stream then RESET on tiny-32 (paper
     schedule, and skip + overlap), every beat bit-exact with golden (the default suite's
-    4-state full-pipeline check)."""
-    run_top(config, "icarus", ["full_pipeline"],
+    4-state full-pipeline check); on tiny-32 first every output and register X-free after
+    reset, the register map and the 64-bit counters (preset across 2^32, snapshot, clear)."""
+    run_top(config, "icarus", (["registers", "counters"] if config == "tiny-32" else [])
+            + ["full_pipeline"],
             env={"EFGCN_TOP_EVENTS": "150", "EFGCN_TOP_PERIODS": "1", "EFGCN_TOP_STIM": "random"})
 
 
@@ -1342,13 +1334,14 @@ def test_sim_backend_matches_golden(tmp_path):
     import dataclasses
     from efgcn.golden.quant import random_params
     from efgcn.runtime import Runtime, make_backend
+    from efgcn.sim.build import QUICK_FLAGS
     from efgcn_tb.channels import make_config
     cfg = make_config("tiny-32")
-    qp = random_params(cfg, 3)                       # other parameters than the tests above
+    qp = random_params(cfg, 1)              # tests/test_native_sim.py's build: built once
     beats = np.concatenate([random_stream(cfg, 700, 5, windows=1.3)[:-1], reset_beat(),
                             synth_sample(cfg, 4, periods=2)])
     gold = Runtime(cfg, qp, make_backend("golden", cfg, qp)).run(beats=beats)
-    backend = make_backend("sim", cfg, qp)
+    backend = make_backend("sim", cfg, qp, flags=QUICK_FLAGS)
     sim = Runtime(cfg, qp, backend).run(beats=beats)
     assert len(gold) >= 6
     assert [dataclasses.asdict(p) for p in sim] == [dataclasses.asdict(p) for p in gold]
