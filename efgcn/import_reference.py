@@ -1,7 +1,7 @@
 """Import a model trained in the authors' repository into an ordinary bundle
 (docs/import-reference.md).
 
-Inputs (formats: ../shared/spec/reference-hw.md §8.6, §11.2):
+Inputs (formats: docs/import-reference.md):
 * `CONFIG_DIR/conv2_param.mem` .. `conv5_param.mem`: one hex number per line and output neuron;
   MSB -> LSB the weight codes of inputs D+2 (dt), D+1 (dy), D (dx), D-1 .. 0 (features), 8 bits
   each, then the int32 bias in the low 32 bits; leading zero digits may be missing.

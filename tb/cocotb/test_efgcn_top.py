@@ -1236,7 +1236,11 @@ RELIABILITY = ["registers", "counters", "full_pipeline", "continuous", "out_back
 # no_events: empty, RESET-only and ADVANCE-only streams, equal to golden. silence: gaps of
 # 1, 10 and 100 windows (ADVANCE steps) and a RESET during silence, bit-exact, each gap's
 # stall within the stated cycle bound (contracts "Silence").
-@pytest.mark.parametrize("config", ["tiny-32", "tiny-64"])
+@pytest.mark.parametrize("config", [
+    "tiny-32",
+    # tiny-64's shape (dims 16-8-8-16-16) is also covered by the paper presets' runs below
+    pytest.param("tiny-64", marks=pytest.mark.slow),
+])
 def test_efgcn_top_tiny(config):
     """Full pipeline and every reliability case on the small shapes (Verilator); on tiny-32
     also streams without events and silences."""

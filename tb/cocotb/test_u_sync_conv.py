@@ -555,14 +555,16 @@ def sim_args(config: str | None = None, sim: str = "verilator") -> dict:
     return conv_args(config or ("small" if sim == "icarus" else "all"))
 
 
-# Icarus is ~50x slower on these models: the default suite runs the data and overrun tests
-# there (all four on Verilator); the rest on Icarus behind EFGCN_LONG / -m slow.
+# Icarus is ~50x slower on these models (the data and overrun tests alone take 3 min): the
+# default suite checks u_sync_conv 4-state inside the whole core (test_efgcn_top_icarus_short,
+# paper and skip + overlap schedules) and runs every module test on Verilator; the module
+# tests on Icarus are behind EFGCN_LONG / -m slow.
 ICARUS_DEFAULT = "conv_mixed_channels,conv_overrun"
 
 
 @pytest.mark.parametrize("sim,spec,tests", [
     ("verilator", "all", None),
-    pytest.param("icarus", "small", ICARUS_DEFAULT, marks=pytest.mark.icarus),
+    pytest.param("icarus", "small", ICARUS_DEFAULT, marks=[pytest.mark.icarus, pytest.mark.slow]),
     pytest.param("icarus", "small", "conv_backpressure,conv_pipeline_channels,conv_overlap_rows",
                  marks=[pytest.mark.icarus, pytest.mark.slow]),
 ])

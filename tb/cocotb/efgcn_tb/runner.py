@@ -3,7 +3,7 @@
 `run()` is shared by the pytest entry at the bottom of every `tb/cocotb/test_<module>.py` and
 by `python -m efgcn_tb.cli` (behind `make -C sim sim`). It always reads the results file
 itself: cocotb_tools.runner only does so under pytest, so a script would exit 0 with every
-test failed (../shared/spec/toolchain.md).
+test failed (seen with cocotb 2.1.0).
 """
 from __future__ import annotations
 
