@@ -208,3 +208,27 @@ def test_other_shapes_bit_exact(config):
     res = native.run(cfg, qp, beats, stall=(2, 5), flags=B.QUICK_FLAGS)
     v = native.check_against_golden(cfg, qp, beats, res)
     assert v.golden_grids >= 8
+
+
+def test_a_gap_beyond_2_31_us_on_the_rtl():
+    """A silence longer than a wire step can carry (2^31 us and more): the host conversion
+    splits it with ADVANCE beats, and the RTL's grids, counters and the events after it are
+    bit-exact with golden. The window is stretched to 100 s (TW/4 = 25 s) so the gap is ~170
+    output periods rather than millions; the RTL path is the same."""
+    from efgcn import events as E
+    cfg = get_config(CONFIG).replace(time_window_us=100_000_000)
+    qp = random_params(cfg, 1)
+    before = synthetic_events(cfg, 300, seed=7, rate_hz=300 / 30.0)
+    t_gap = int(before["t"][-1]) + (1 << 32) + 12_345                  # > 2^32 us of silence
+    after = synthetic_events(cfg, 300, seed=8, rate_hz=300 / 30.0)
+    after["t"] += np.uint64(t_gap)
+    ev = E.concat(before, after, E.advance(int(after["t"][-1]) + cfg.time_window_us))
+    beats = packing.events_to_beats(ev, cfg.sensor_w, cfg.sensor_h)
+    kinds = (beats >> np.uint64(62)) & np.uint64(3)
+    assert np.count_nonzero(kinds == packing.KIND_ADVANCE) >= 3, "the host must split the gap"
+    gold = pipeline.run(cfg, qp, beats=beats)
+    assert len(gold.grids) > (1 << 32) // (cfg.time_window_us // 4)
+    res = native.run(cfg, qp, beats, flags=B.QUICK_FLAGS)
+    v = native.check_against_golden(cfg, qp, beats, res, golden_run=gold)
+    assert v.exact and v.golden_grids == len(res.bursts)
+    assert res.registers["REFUSED_BACKWARDS"] == 0 and res.registers["EVENTS_IN"] == 600

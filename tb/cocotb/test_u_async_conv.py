@@ -406,8 +406,10 @@ ICARUS_TESTS = r"\.(conv_random_slots/.*|conv_golden_stream/sink=random|conv_dir
                r"|conv_backpressure_and_idle|conv_reset_in_flight)$"
 
 
+# The Icarus run (80 s) is behind EFGCN_LONG / -m slow, like u_sync_conv's: the default suite
+# runs every test on Verilator and u_async_conv 4-state inside the core (Icarus top tests).
 @pytest.mark.parametrize("sim,config", [("verilator", c) for c in DEFAULT_SUITE] + [
-    pytest.param("icarus", ICARUS_VARIANT, marks=pytest.mark.icarus)])
+    pytest.param("icarus", ICARUS_VARIANT, marks=[pytest.mark.icarus, pytest.mark.slow])])
 def test_u_async_conv(sim, config):
     from efgcn_tb.runner import run
     env = {"COCOTB_TEST_FILTER": ICARUS_TESTS} if sim == "icarus" else None
