@@ -10,17 +10,23 @@ return efgcn.events arrays (EVENT records, file order, timestamps in µs) and ra
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import hashlib
 import json
 import os
 import re
+import signal
+import socket
+import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from efgcn import events as E
 from efgcn.config import Config, get_config
+from efgcn.fileio import atomic_write
 from efgcn.events.dataset_formats import (AEDAT_REMAPS, DAT_EVENT2D, DAT_EVENT_CD,  # noqa: F401
                                           DAT_EXT_TRIGGER, DAT_RECORD, read_aedat, read_aedat2,
                                           read_ncaltech_bin, read_prophesee_dat, write_aedat,
@@ -220,20 +226,41 @@ def load_split(spec: DatasetSpec, root, split: str, limit: int | None = None,
     return Split(spec, split, files, samples, labels, classes, dropped)
 
 
-def split_fingerprint(split: Split, window_start: str) -> str:
-    """Identity of a split's data: file paths, sizes and modification times, labels, window."""
+def files_fingerprint(spec_name: str, split_name: str, window_start: str, window_us: int,
+                      files, labels) -> str:
+    """Identity of recordings: file paths, sizes and modification times, labels, window."""
     h = hashlib.sha256()
-    h.update(json.dumps([split.spec.name, split.name, window_start, split.spec.window_us]).encode())
-    for p, c in zip(split.files, split.labels):
+    h.update(json.dumps([spec_name, split_name, window_start, window_us]).encode())
+    for p, c in zip(files, labels):
         st = os.stat(p)
         h.update(f"{os.path.abspath(p)}|{st.st_size}|{st.st_mtime_ns}|{int(c)}\n".encode())
     return h.hexdigest()
 
 
+def split_fingerprint(split: Split, window_start: str) -> str:
+    """Identity of a split's data: file paths, sizes and modification times, labels, window."""
+    return files_fingerprint(split.spec.name, split.name, window_start, split.spec.window_us,
+                             split.files, split.labels)
+
+
+# Recordings per cache file: the unit of parallel work and of claiming (a lock per file).
+CHUNK = 32
+# A lock older than this whose owner cannot be checked (another host) is taken as abandoned.
+STALE_LOCK_S = 1800.0
+
+
 class GraphCache:
-    """Built graphs on disk, keyed by every graph parameter (beta, window, radius, sensor,
-    tick bits, graph rules version) and by the data's fingerprint: a changed parameter or
-    file never serves a stale graph (the key is stored in the file and compared on load)."""
+    """Built graphs on disk, one file per chunk of CHUNK recordings, keyed by every graph
+    parameter (beta, window, radius, sensor, tick bits, graph rules version) and by the
+    chunk's data fingerprint: a changed parameter or file never serves a stale graph (the
+    key is stored in the file and compared on load).
+
+    Several builders (worker processes, ranks of a distributed run, separate jobs) may fill
+    one folder at once: a builder claims a chunk by creating its `.lock` file exclusively
+    (O_EXCL), writes the graphs atomically (efgcn.fileio.atomic_write), then removes the
+    lock; the others skip claimed chunks and wait for their files. A lock whose process is
+    gone (same host) or that is older than STALE_LOCK_S (another host) is broken and the
+    chunk built again, so a crashed builder never blocks the folder."""
 
     def __init__(self, directory):
         self.dir = Path(directory)
@@ -243,25 +270,74 @@ class GraphCache:
         return self.dir / f"graphs-{key.get('dataset', 'x')}-{key.get('split', 'x')}-{digest}.npz"
 
     def load(self, key: dict):
+        """The graphs stored under `key`, or None (no file, another key, a damaged file)."""
         from efgcn.model.graphs import GraphSet
         p = self.path(key)
         if not p.exists():
             return None
-        with np.load(p, allow_pickle=False) as d:
-            if json.loads(str(d["cache_key"])) != key:
-                return None
-            return GraphSet.from_npz_dict(d)
+        try:
+            with np.load(p, allow_pickle=False) as d:
+                if json.loads(str(d["cache_key"])) != key:
+                    return None
+                return GraphSet.from_npz_dict(d)
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return None             # damaged (e.g. a copy cut short): rebuilt and replaced
 
     def save(self, key: dict, gs) -> Path:
+        arrays = dict(cache_key=np.array(json.dumps(key, sort_keys=True)), **gs.to_npz_dict())
+        return atomic_write(self.path(key), lambda f: np.savez(f, **arrays))
+
+    # ---- claims --------------------------------------------------------------------------
+    def _lock(self, key: dict) -> Path:
+        return self.path(key).with_suffix(".lock")
+
+    def claim(self, key: dict) -> bool:
+        """Claim the chunk of `key` for building: True when this process now holds it."""
         self.dir.mkdir(parents=True, exist_ok=True)
-        p = self.path(key)
-        tmp = p.with_name(p.name + ".tmp.npz")
-        np.savez(tmp, cache_key=np.array(json.dumps(key, sort_keys=True)), **gs.to_npz_dict())
-        os.replace(tmp, p)
-        return p
+        lock = self._lock(key)
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{socket.gethostname()} {os.getpid()} {time.time():.3f}\n")
+        return True
+
+    def release(self, key: dict) -> None:
+        self._lock(key).unlink(missing_ok=True)
+
+    def break_if_stale(self, key: dict, stale_s: float = STALE_LOCK_S) -> bool:
+        """Remove the chunk's lock when its builder is gone; True when it was removed."""
+        lock = self._lock(key)
+        try:
+            host, pid, t = lock.read_text().split()
+            pid, t = int(pid), float(t)
+        except FileNotFoundError:
+            return False
+        except (OSError, ValueError):           # half-written by a builder that died at once
+            host, pid, t = "", 0, lock.stat().st_mtime if lock.exists() else 0.0
+        alive = True
+        if host == socket.gethostname() and pid > 0:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                alive = False
+            except PermissionError:
+                pass
+        if alive and time.time() - t < stale_s:
+            return False
+        # rename first: of two builders breaking the same lock only one succeeds
+        gone = lock.with_name(f"{lock.name}.broken-{socket.gethostname()}-{os.getpid()}")
+        try:
+            os.rename(lock, gone)
+        except FileNotFoundError:
+            return False
+        gone.unlink(missing_ok=True)
+        return True
 
 
 def cache_key(cfg: Config, split: Split, window_start: str = "first") -> dict:
+    """The key of a whole split (its graph parameters and data fingerprint)."""
     from efgcn.model.graphs import graph_key
     k = graph_key(cfg)
     k.update(dataset=split.spec.name, split=split.name,
@@ -269,16 +345,99 @@ def cache_key(cfg: Config, split: Split, window_start: str = "first") -> dict:
     return k
 
 
-def split_graphs(cfg: Config, split: Split, cache: GraphCache | None = None,
-                 window_start: str = "first", keep_events: bool = False):
-    """Graphs of a split (lean unless keep_events), from the cache when it holds them."""
-    from efgcn.model.graphs import build_graphs
-    key = dict(cache_key(cfg, split, window_start), keep_events=keep_events)
-    if cache is not None:
-        gs = cache.load(key)
-        if gs is not None:
-            return gs
-    gs = build_graphs(cfg, split.samples, split.labels, keep_events=keep_events)
-    if cache is not None:
+def chunk_keys(cfg: Config, split: Split, window_start: str = "first",
+               keep_events: bool = False, chunk: int | None = None) -> list[tuple[int, int, dict]]:
+    """(first, end, key) of every cache chunk of a split (`chunk` recordings, default
+    CHUNK): recordings [first, end)."""
+    from efgcn.model.graphs import graph_key
+    chunk = CHUNK if chunk is None else chunk
+    base = dict(graph_key(cfg), dataset=split.spec.name, split=split.name,
+                keep_events=keep_events)
+    out = []
+    for a in range(0, len(split), chunk):
+        b = min(len(split), a + chunk)
+        data = files_fingerprint(split.spec.name, split.name, window_start,
+                                 split.spec.window_us, split.files[a:b], split.labels[a:b])
+        out.append((a, b, dict(base, data=data, first=a, end=b)))
+    return out
+
+
+def _build_chunk(cache_dir, key, cfg, samples, labels, keep_events):
+    """Build one claimed chunk, store it, release its claim (in a worker or in-process)."""
+    from efgcn.model import graphs as G
+    cache = GraphCache(cache_dir)
+    try:
+        gs = G.build_graphs(cfg, samples, labels, keep_events=keep_events)
         cache.save(key, gs)
-    return gs
+        return gs
+    finally:
+        cache.release(key)
+
+
+def _pool_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the main process's to handle
+
+
+def split_graphs(cfg: Config, split: Split, cache: GraphCache | None = None,
+                 window_start: str = "first", keep_events: bool = False, workers: int = 0,
+                 stats: dict | None = None, chunk: int | None = None, poll_s: float = 0.1,
+                 stale_s: float = STALE_LOCK_S):
+    """Graphs of a split (lean unless keep_events), from the cache when it holds them.
+
+    With a cache the split is built chunk by chunk (CHUNK recordings each): every chunk
+    once, by whichever builder claims it first, with `workers` processes (0: in this
+    process); builders sharing the folder (ranks, jobs) divide the chunks between them.
+    `stats`, when a dict, receives the chunks this call built and loaded."""
+    from efgcn.model import graphs as G
+    if cache is None:
+        return G.build_graphs(cfg, split.samples, split.labels, keep_events=keep_events)
+    chunks = chunk_keys(cfg, split, window_start, keep_events, chunk)
+    done: dict[int, object] = {}
+    built: list[int] = []
+    pool = (cf.ProcessPoolExecutor(workers, initializer=_pool_init) if workers > 0 else None)
+    inflight: dict = {}
+    todo = list(range(len(chunks)))
+    try:
+        while todo or inflight:
+            waiting = []
+            for i in todo:
+                a, b, key = chunks[i]
+                gs = cache.load(key)
+                if gs is not None:
+                    done[i] = gs
+                    continue
+                if len(inflight) >= max(1, workers) or not cache.claim(key):
+                    waiting.append(i)
+                    continue
+                gs = cache.load(key)          # finished by another between load and claim
+                if gs is not None:
+                    cache.release(key)
+                    done[i] = gs
+                    continue
+                args = (cache.dir, key, cfg, split.samples[a:b], split.labels[a:b],
+                        keep_events)
+                if pool is None:
+                    done[i] = _build_chunk(*args)
+                    built.append(i)
+                else:
+                    inflight[pool.submit(_build_chunk, *args)] = i
+            todo = waiting
+            if inflight:
+                fin, _ = cf.wait(inflight, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
+                for fut in fin:
+                    i = inflight.pop(fut)
+                    done[i] = fut.result()
+                    built.append(i)
+            elif todo:                        # every remaining chunk is another's: wait
+                time.sleep(poll_s)
+                for i in todo:
+                    cache.break_if_stale(chunks[i][2], stale_s)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    if stats is not None:
+        stats.update(chunks=len(chunks), built=sorted(built),
+                     loaded=sorted(set(done) - set(built)))
+    if not chunks:
+        return G.build_graphs(cfg, [], split.labels, keep_events=keep_events)
+    return G.GraphSet.concat([done[i] for i in range(len(chunks))])

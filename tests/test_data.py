@@ -335,7 +335,7 @@ def test_graph_cache_never_serves_a_stale_graph(tmp_path, monkeypatch):
     D.split_graphs(cfg, split2, cache)
     assert len(built) == 2 + len(variants)
     # a cache file whose stored key differs (e.g. a digest collision) is not served
-    key = dict(D.cache_key(cfg, split), keep_events=False)
+    (_, _, key), = D.chunk_keys(cfg, split)                     # 10 files: one chunk
     path = cache.path(key)
     with np.load(path) as d:
         arrays = dict(d)
