@@ -30,7 +30,7 @@ sim:
 ifndef MODULE
 	$(error MODULE is not set: make -C sim sim MODULE=<rtl module>, e.g. MODULE=efgcn_fifo)
 endif
-	PYTHONPATH=$(ROOT)/tb/cocotb $(PY) -m efgcn_tb.cli $(MODULE) $(SIM_FLAGS)
+	cd $(ROOT)/tb/cocotb && $(PY) -m efgcn_tb.cli $(MODULE) $(SIM_FLAGS)
 
 test:
 	$(PY) -m pytest $(ROOT)/tb/cocotb -q

@@ -26,9 +26,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(ROOT / "scripts"))
-import efgcn_gen  # noqa: E402
-import rtl_files  # noqa: E402
+from efgcn.hw import rtl_files  # noqa: E402
+from efgcn.hw import sources as efgcn_gen  # noqa: E402
 
 PART = "xczu7ev-ffvc1156-2-e"
 BOARD_PART = "xilinx.com:zcu104:part0:1.1"

@@ -3,7 +3,9 @@
 Convention: `tb/cocotb/test_<MODULE>.py` defines `sim_args(config: str | None) -> dict`,
 returning `run()` keyword arguments: `sources` (required; generated package files first,
 e.g. from `efgcn_tb.runner.config_sources(config)`), optionally `parameters`, `includes`,
-`extra_env`, `toplevel`, `config`. Exits 1 when anything failed.
+`extra_env`, `toplevel`, `config`. Exits 1 when anything failed. Run from tb/cocotb
+(sim/Makefile does): `python -m` puts it first on sys.path, where the test modules are
+found here and, through cocotb, in the simulator (efgcn_tb.runner.check_importable).
 """
 from __future__ import annotations
 
@@ -12,11 +14,8 @@ import importlib
 import inspect
 import os
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tb/cocotb, for test_<module>
-
-from efgcn_tb.runner import SIMS, SimFailure, run  # noqa: E402
+from efgcn_tb.runner import SIMS, TB_DIR, SimFailure, run
 
 ALLOWED = {"sources", "parameters", "includes", "extra_env", "toplevel", "config"}
 
@@ -41,7 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     except ModuleNotFoundError as e:
         if e.name != test_module:
             raise
-        print(f"error: no tb/cocotb/{test_module}.py for MODULE={a.module}", file=sys.stderr)
+        if (TB_DIR / f"{test_module}.py").is_file():   # python -m from tb/cocotb finds it
+            print(f"error: {test_module} is not importable: run `make -C sim sim "
+                  f"MODULE={a.module}` (it runs this from {TB_DIR})", file=sys.stderr)
+        else:
+            print(f"error: no tb/cocotb/{test_module}.py for MODULE={a.module}", file=sys.stderr)
         return 2
     if not hasattr(tm, "sim_args"):
         print(f"error: {test_module}.py defines no sim_args(config)", file=sys.stderr)

@@ -7,9 +7,9 @@ test failed (seen with cocotb 2.1.0).
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
-import sys
 from pathlib import Path
 
 from cocotb_tools.check_results import get_results
@@ -80,6 +80,16 @@ def exact_test_filter(testcase) -> str | None:
     return r"\.(" + "|".join(re.escape(n.strip()) for n in names if n.strip()) + ")$"
 
 
+def check_importable(test_module: str) -> None:
+    """cocotb imports `test_module` by name inside the simulator, whose PYTHONPATH is this
+    process's sys.path (cocotb_tools 2.1). efgcn_tb's modules are installed; the test modules
+    in tb/cocotb are found there under pytest (pyproject `pythonpath`) and under `make sim`
+    (`python -m` run from tb/cocotb). Anything else would fail inside the simulator."""
+    if importlib.util.find_spec(test_module.split(".")[0]) is None:
+        raise SimFailure(f"cocotb test module {test_module!r} is not importable here: run it "
+                         f"through pytest or `make -C sim sim MODULE=...` (tests in {TB_DIR})")
+
+
 def run(module: str, sources: list, test_module: str, sim: str = "verilator",
         parameters: dict | None = None, extra_env: dict | None = None, waves: bool = False,
         build_dir=None, includes=None, *, config: str | None = None,
@@ -113,10 +123,7 @@ def run(module: str, sources: list, test_module: str, sim: str = "verilator",
 
     if sim == "verilator":
         setup_verilator()
-    # cocotb_tools hands sys.path to the simulator's Python as PYTHONPATH: that is how the
-    # test module and efgcn_tb are found there.
-    if str(TB_DIR) not in sys.path:
-        sys.path.insert(0, str(TB_DIR))
+    check_importable(test_module)
 
     runner = get_runner(sim)
     results = build_dir / "results.xml"  # absolute, so pytest and scripts agree on the name

@@ -4,10 +4,7 @@ parameters, which every caller must say loudly (RANDOM_BANNER).
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
 
 RANDOM_BANNER = """\
 ##########################################################################################
@@ -19,16 +16,10 @@ RANDOM_BANNER = """\
 ##########################################################################################"""
 
 
-def _ensure_path() -> None:
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-
-
 def load_bundle(path: Path, cfg):
     """QuantParams of an exported model bundle (efgcn.model.export, docs/bundle-format.md)
     for `cfg`, which must fit the bundle's shapes and bits. Returns (params, description,
     warnings)."""
-    _ensure_path()
     path = Path(path)
     if not path.exists():
         raise SystemExit(f"error: model bundle {path} does not exist")
@@ -49,7 +40,6 @@ def generate_sources(config: str, outdir: Path, bundle: Path | None = None,
     Returns {"packages": [sv files in compile order], "mem": [.mem files], "random": bool,
     "parameters": description, "config": cfg}.
     """
-    _ensure_path()
     from efgcn.config import get_config
     from efgcn.hwgen import generate
     cfg = get_config(config)

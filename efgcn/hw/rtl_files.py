@@ -1,4 +1,4 @@
-"""The RTL file set, shared by scripts/estimate_resources.py and vivado/prepare.py.
+"""The RTL file set, shared by efgcn.hw.estimate, vivado/prepare.py and the testbenches.
 
 Conventions (sim/Makefile, scripts/lint.sh): rtl/sv/**/*.sv holds one module per file, named
 like the file; *_pkg.sv files are packages. The configuration packages (efgcn_cfg_pkg,
@@ -16,7 +16,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]              # repository checkout
 RTL_SV = ROOT / "rtl" / "sv"
 WRAPPER = ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"
 TOP = "efgcn_top"
