@@ -12,6 +12,11 @@ import math
 import re
 from fractions import Fraction
 
+from efgcn.nm_schedule import schedule
+# the shared neighbourhood geometry, re-exported: most code imports it from here
+from efgcn.slots import (ADJ_BITS, ADJ_SELF_BIT, EDGE_OFFSETS, N_SLOTS, RADIUS,  # noqa: F401
+                         SELF_SLOT, adj_bit, adj_offset)
+
 # Widths the RTL's elaboration checks use (mirrored in Config._rtl_problems).
 N_MSG = 30                      # conv1 messages per event: 29 slots + the self loop
 OUT_BEAT_BYTES = 8              # out_serialise: 8 feature codes per 64-bit beat
@@ -27,29 +32,7 @@ VARIANT_DIMS = {
     "b": (16, 32, 32, 64, 64),
     "l": (16, 32, 64, 64, 128),
 }
-RADIUS = 3
-# Neighbour cells of the neighbourhood matrix in slot order: row-major over dy = -3..3, dx
-# ascending; exactly the (dx, dy) with dx^2 + dy^2 <= R^2. Slot 14 is the pixel itself.
-EDGE_OFFSETS = tuple((dx, dy) for dy in range(-RADIUS, RADIUS + 1)
-                     for dx in range(-RADIUS, RADIUS + 1) if dx * dx + dy * dy <= RADIUS * RADIUS)
-N_SLOTS = len(EDGE_OFFSETS)
-SELF_SLOT = EDGE_OFFSETS.index((0, 0))
-ADJ_BITS = 18          # pooled adjacency: bit 9*dt + 3*(dy+1) + (dx+1)
-ADJ_SELF_BIT = 4
 SYNC_LAYERS = (2, 3, 4, 5)
-assert N_SLOTS == 29 and SELF_SLOT == 14
-
-
-def adj_bit(dx: int, dy: int, dt: int) -> int:
-    """Bit index of the pooled adjacency for a neighbour offset (dt = 1: previous channel)."""
-    return 9 * dt + 3 * (dy + 1) + (dx + 1)
-
-
-def adj_offset(bit: int) -> tuple[int, int, int]:
-    """Inverse of adj_bit: (dx, dy, dt)."""
-    dt, r = divmod(bit, 9)
-    dy, dx = divmod(r, 3)
-    return dx - 1, dy - 1, dt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,7 +110,7 @@ class Config:
             errs.append("time window must be below 715,827,882 us (3*TW is a 32-bit SV int)")
         # u_gg_edges: the banked NM needs a power-of-two bank count below BETA; every ii in
         # 2..255 gets one of at most 16 banks (efgcn.nm_schedule, tested for each ii), and
-        # beta >= 32. Not computed here: nm_schedule imports this module.
+        # beta >= 32.
         # u_async_conv: one input feature, 1..30 matrix units
         if self.in_features != 1:
             errs.append(f"conv1 takes one input feature (polarity), got in_features "
@@ -329,7 +312,6 @@ class Config:
         return out
 
     def memory_rows(self) -> list[dict]:
-        from efgcn.nm_schedule import schedule      # banks for the cadence II (issue 8)
         nb = schedule(self.ii).banks
         rows = [{"memory": "neighbourhood matrix", "blocks": nb, "depth": self.beta ** 2 // nb,
                  "width": self.nm_width, "style": "block"},

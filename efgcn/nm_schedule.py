@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-from efgcn.config import EDGE_OFFSETS, N_SLOTS, SELF_SLOT
+from efgcn.slots import EDGE_OFFSETS, N_SLOTS, SELF_SLOT
 
 PORTS = 2                  # true dual-port banks
 WRITE_PORT = 0             # port of virtual bank 0 that writes the own cell at k = II-1

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import itertools
 import random
-import sys
 from collections import deque
 from pathlib import Path
 
@@ -34,10 +33,9 @@ import cocotb
 import pytest
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.clock import TB  # noqa: E402
+from efgcn_tb.clock import TB
 
-from efgcn import regmap  # noqa: E402
+from efgcn import regmap
 
 ID = 0xEFC0_0001                  # the tb model's word 0 (not the core's id)
 N_WORDS = regmap.N_WORDS

@@ -9,7 +9,6 @@ from __future__ import annotations
 import itertools
 import os
 import random
-import sys
 from collections import deque
 from pathlib import Path
 
@@ -17,9 +16,8 @@ import cocotb
 import pytest
 from cocotb.triggers import FallingEdge, ReadOnly
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.clock import TB  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
+from efgcn_tb.clock import TB
+from efgcn_tb.scoreboard import Scoreboard
 
 
 class FifoTB(TB):

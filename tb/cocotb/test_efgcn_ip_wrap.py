@@ -19,7 +19,6 @@ of the Vivado flow (module reference, tests/test_vivado_flow.py).
 from __future__ import annotations
 
 import itertools
-import sys
 from pathlib import Path
 
 import cocotb
@@ -27,7 +26,6 @@ import pytest
 from cocotb.clock import Clock
 from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge, Timer
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
 
 ID = 0xEFC0_0001
 REG_EVENTS_IN = 0x02

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import random
-import sys
 from pathlib import Path
 
 import cocotb
@@ -25,8 +24,7 @@ import pytest
 from cocotb.clock import Clock
 from cocotb.triggers import FallingEdge
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.clock import CLK_PERIOD_NS  # noqa: E402
+from efgcn_tb.clock import CLK_PERIOD_NS
 
 RTL = Path(__file__).resolve().parents[2] / "rtl" / "sv"
 RUNS = Path(__file__).resolve().parents[2] / "sim_build" / "efgcn_requant" / "icarus"

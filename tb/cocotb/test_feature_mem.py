@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import os
 import random
-import sys
 from pathlib import Path
 
 import cocotb
@@ -35,11 +34,10 @@ import numpy as np
 import pytest
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, gather
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.channels import (channel_words, feat_word, make_config,  # noqa: E402
+from efgcn_tb.channels import (channel_words, feat_word, make_config,
                                random_channel, wait_value)
-from efgcn_tb.clock import TB  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
+from efgcn_tb.clock import TB
+from efgcn_tb.scoreboard import Scoreboard
 
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"

@@ -17,7 +17,6 @@ from __future__ import annotations
 import itertools
 import os
 import random
-import sys
 from pathlib import Path
 
 import cocotb
@@ -27,11 +26,10 @@ from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, Timer
 from cocotb.utils import get_sim_time
 from cocotbext.axi import AxiStreamBus, AxiStreamSink
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.channels import (FmLoader, feat_word, golden_params, params_seed,  # noqa: E402
+from efgcn_tb.channels import (FmLoader, feat_word, golden_params, params_seed,
                                random_channel, wait_value)
-from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
+from efgcn_tb.clock import CLK_PERIOD_NS, TB
+from efgcn_tb.scoreboard import Scoreboard
 
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"

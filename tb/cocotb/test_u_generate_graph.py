@@ -20,7 +20,6 @@ import json
 import math
 import os
 import random
-import sys
 from collections import namedtuple
 from pathlib import Path
 
@@ -29,11 +28,10 @@ import numpy as np
 import pytest
 from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.clock import TB  # noqa: E402
-from efgcn_tb.events_driver import EventsDriver, pause_pattern  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
-from efgcn_tb.tokens import (DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET,  # noqa: E402
+from efgcn_tb.clock import TB
+from efgcn_tb.events_driver import EventsDriver, pause_pattern
+from efgcn_tb.scoreboard import Scoreboard
+from efgcn_tb.tokens import (DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET,
                              Stim, TokenMonitor, cycle_now, inverse, word)
 
 DEFAULT_CONFIG = "tiny-32"

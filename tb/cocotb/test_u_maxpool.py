@@ -18,7 +18,6 @@ import itertools
 import json
 import os
 import random
-import sys
 from pathlib import Path
 from typing import NamedTuple
 
@@ -28,18 +27,17 @@ import pytest
 from cocotb.triggers import FallingEdge, ReadOnly
 from cocotb.types import LogicArray
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.clock import TB  # noqa: E402
-from efgcn_tb.events_driver import EventsDriver  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
-from efgcn_tb.tokens import (DIRECTED, TOK_CLOSE, TOK_EVENT, TOK_RESET, Token,  # noqa: E402
+from efgcn_tb.clock import TB
+from efgcn_tb.events_driver import EventsDriver
+from efgcn_tb.scoreboard import Scoreboard
+from efgcn_tb.tokens import (DIRECTED, TOK_CLOSE, TOK_EVENT, TOK_RESET, Token,
                              TokenDriver, beats_stimulus, cycle_now, golden_stimulus, pauses,
                              random_events, random_slots, token_list)
-from test_u_async_conv import generated_sources, make_params, variant  # noqa: E402
+from efgcn_tb.variants import generated_sources, make_params, variant
 
-from efgcn.config import ADJ_BITS, N_SLOTS  # noqa: E402
-from efgcn.golden import layers, packing, stream  # noqa: E402
-from efgcn.golden.graph import EdgeSlots  # noqa: E402
+from efgcn.config import ADJ_BITS, N_SLOTS
+from efgcn.golden import layers, packing, stream
+from efgcn.golden.graph import EdgeSlots
 
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"

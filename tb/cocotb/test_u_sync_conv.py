@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import os
 import random
-import sys
 from pathlib import Path
 
 import cocotb
@@ -36,12 +35,11 @@ import pytest
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, Timer, gather
 from cocotb.utils import get_sim_time
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.channels import (GEN_ROOT, FmLoader, ProducerPort, channel_words,  # noqa: E402
+from efgcn_tb.channels import (GEN_ROOT, FmLoader, ProducerPort, channel_words,
                                gen_dir, gen_sources, golden_params, is_first, make_config,
                                params_seed, random_channel, records, sink, wait_value)
-from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
+from efgcn_tb.clock import CLK_PERIOD_NS, TB
+from efgcn_tb.scoreboard import Scoreboard
 
 PIPE_OVERHEAD = 9    # busy cycles per channel beyond 9*DIM/M*G^2: drain 7, done 1, close 1
 EMPTY_BUSY = 2       # busy cycles of an empty input channel (no sweep): done 1, close 1

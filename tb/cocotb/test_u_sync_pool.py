@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import os
 import random
-import sys
 from pathlib import Path
 
 import cocotb
@@ -27,13 +26,12 @@ import pytest
 from cocotb.triggers import FallingEdge, ReadOnly, Timer
 from cocotb.utils import get_sim_time
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pytest importlib mode: find efgcn_tb
-from efgcn_tb.channels import (feat_word, make_config, random_channel,  # noqa: E402
+from efgcn_tb.channels import (feat_word, make_config, random_channel,
                                wait_value)
-from efgcn_tb.clock import CLK_PERIOD_NS, TB  # noqa: E402
-from efgcn_tb.scoreboard import Scoreboard  # noqa: E402
+from efgcn_tb.clock import CLK_PERIOD_NS, TB
+from efgcn_tb.scoreboard import Scoreboard
 
-from efgcn.golden.packing import mem_word  # noqa: E402
+from efgcn.golden.packing import mem_word
 
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"
