@@ -172,6 +172,9 @@ class EFGCN(nn.Module):
                              persistent=False)                                # [18, 3]
         for l in range(1, 6):
             Q.check_exact_bound(cfg.in_dim(l), cfg.bits[l - 1])
+        # cross-rank reductions of a data-parallel run (efgcn.model.distributed.Sync): batch
+        # statistics and observed ranges of the global batch; None in one process
+        self.sync = None
 
     # ---- bookkeeping ----------------------------------------------------------------------
     def param_count(self) -> int:
@@ -182,6 +185,10 @@ class EFGCN(nn.Module):
     def observe(self, layer: int, amax, amin=None) -> None:
         i = layer - 1
         amax = float(amax)
+        if self.sync is not None:          # the global batch's range (every rank calls both)
+            amax = self.sync.max(amax)
+            amin = self.sync.min(float("inf") if amin is None else float(amin))
+            amin = None if amin == float("inf") else amin
         amin = 0.0 if amin is None else min(float(amin), 0.0)
         if not bool(self.observed) or float(self.amax[i]) == 0.0:
             self.amax[i], self.amin[i] = amax, amin
@@ -209,6 +216,8 @@ class EFGCN(nn.Module):
         t = self.x0 @ c1.lin.weight.T + c1.lin.bias                       # [234, 16]
         if train:
             w = b.hist0.to(t.dtype)
+            if self.sync is not None:       # integer counts: the global statistics exactly
+                w = self.sync.sum(w)
             cnt = float(w.sum())
             mean = (w @ t) / max(cnt, 1.0)
             var = (w @ (t - mean) ** 2) / max(cnt, 1.0)
@@ -234,9 +243,18 @@ class EFGCN(nn.Module):
             p = x @ w[:, :conv.in_dim].T                                    # [N, out]
             u = self.bit_off @ w[:, conv.in_dim:].T + conv.lin.bias         # [18, out]
             if train:   # statistics of the self-loop messages P + U[self] (one per vertex)
-                mean = p.mean(0)
-                var = (p * p).mean(0) - mean * mean
-                a, c = conv.bn_affine(mean + u[ADJ_SELF_BIT], var, float(p.shape[0]))
+                if self.sync is None:
+                    mean = p.mean(0)
+                    var = (p * p).mean(0) - mean * mean
+                    cnt = float(p.shape[0])
+                else:                       # the global batch's: sums over the ranks
+                    k = p.shape[1]
+                    s = self.sync.sum(torch.cat([p.sum(0), (p * p).sum(0),
+                                                 p.new_full((1,), float(p.shape[0]))]))
+                    cnt = float(s[-1].detach())
+                    mean = s[:k] / max(cnt, 1.0)
+                    var = s[k:2 * k] / max(cnt, 1.0) - mean * mean
+                a, c = conv.bn_affine(mean + u[ADJ_SELF_BIT], var, cnt)
             else:
                 a, c = conv.bn_affine()
             pa, ua = p * a, u * a + c                                       # BN folded in

@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 
 from efgcn.model import data as D
+from efgcn.model import distributed as DD
 from efgcn.model import export as X
 from efgcn.model import integer as I
 from efgcn.model import net as N
@@ -243,19 +244,23 @@ def _save_ckpt(path: Path, state: dict) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _rng_states(rng, device) -> dict:
-    """Every generator that influences a run, as plain data (weights_only loadable)."""
+def _rng_states(rng, device, own_device_only: bool = False) -> dict:
+    """Every generator that influences a run, as plain data (weights_only loadable); a
+    distributed run stores rank 0's own CUDA device's (every rank's is in that state)."""
     npg = np.random.get_state(legacy=False)
     st = {"rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
           "py_rng": random.getstate(),
           "np_global_rng": {**npg, "state": {"key": npg["state"]["key"].tolist(),
                                              "pos": int(npg["state"]["pos"])}}}
     if device.type == "cuda":
-        st["cuda_rng"] = torch.cuda.get_rng_state_all()
+        st["cuda_rng"] = ([torch.cuda.get_rng_state(device)] if own_device_only
+                          else torch.cuda.get_rng_state_all())
     return st
 
 
-def _set_rng_states(st: dict, rng, path) -> None:
+def _set_rng_states(st: dict, rng, path, own_device=None) -> None:
+    """Restore the generators; with `own_device` (a distributed rank) the first stored
+    CUDA state goes to this rank's device."""
     try:
         rng.bit_generator.state = st["rng"]
         torch.set_rng_state(st["torch_rng"])
@@ -267,7 +272,10 @@ def _set_rng_states(st: dict, rng, path) -> None:
             np.random.set_state({**g, "state": {"key": np.array(g["state"]["key"], np.uint32),
                                                 "pos": g["state"]["pos"]}})
         if "cuda_rng" in st and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(st["cuda_rng"])
+            if own_device is not None and own_device.type == "cuda":
+                torch.cuda.set_rng_state(st["cuda_rng"][0], own_device)
+            else:
+                torch.cuda.set_rng_state_all(st["cuda_rng"])
     except (TypeError, ValueError, KeyError, RuntimeError) as exc:
         raise CheckpointError(f"{path}: a random generator state is malformed ({exc})") from None
 
@@ -288,43 +296,87 @@ def load_data(tc: TrainConfig, progress=None):
     return spec, cfg, head_bits, cache, train, test
 
 
+def _load_state(ck_path: Path, resume: bool, d: DD.Dist):
+    """The checkpoint to resume (None: a new run); in a distributed run rank 0 reads it
+    and hands it to the others (their run folder need not be shared)."""
+    if not d.enabled:
+        return load_checkpoint(ck_path) if resume and ck_path.exists() else None
+    got = None
+    if d.main:
+        try:
+            got = ("ok", load_checkpoint(ck_path) if resume and ck_path.exists() else None)
+        except CheckpointError as exc:
+            got = ("error", str(exc))
+    kind, val = DD.broadcast(got, d)
+    if kind == "error":
+        raise CheckpointError(val)
+    return val
+
+
 def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
-    """Train (or resume) a run in `tc.out`; returns the final metrics."""
+    """Train (or resume) a run in `tc.out`; returns the final metrics. Under torchrun with
+    several ranks the run is data-parallel (efgcn.model.distributed): every rank trains, rank
+    0 alone writes the run folder and returns the metrics (the others return {})."""
+    if DD.launched():
+        d, device = DD.init(tc.device)
+        try:
+            return _train(tc, resume, log if d.main else (lambda *a, **k: None), d, device)
+        finally:
+            DD.close()
+    return _train(tc, resume, log, DD.Dist(), None)
+
+
+def _train(tc: TrainConfig, resume: bool, log, d: DD.Dist, device) -> dict:
     torch.set_num_threads(max(1, tc.threads))
     out = Path(tc.out)
-    out.mkdir(parents=True, exist_ok=True)
+    if d.main:
+        out.mkdir(parents=True, exist_ok=True)
     ck_path = out / CHECKPOINT
-    state = load_checkpoint(ck_path) if resume and ck_path.exists() else None
+    state = _load_state(ck_path, resume, d)
     tc = tc.resolved()
     if state is not None:
         # the run's own options; only where it lives and how it reports may differ
         tc = dataclasses.replace(state["train_config"], out=tc.out, progress=tc.progress)
         log(f"resuming {out} after {state['phase']} epoch {state['epoch'] + 1}")
-    bar = _progress(tc.progress)
+    bar = _progress(tc.progress and d.main)
     t_start = time.time()
     spec, cfg, head_bits, cache, train_split, test_split = load_data(tc, bar)
     classes = len(train_split.classes)
     t0 = time.time()
-    train_g = D.split_graphs(cfg, train_split, cache, tc.window_start)
-    test_g = D.split_graphs(cfg, test_split, cache, tc.window_start)
+    # ranks sharing the cache folder divide its chunks between them
+    train_g = D.split_graphs(cfg, train_split, cache, tc.window_start, workers=tc.workers)
+    test_g = D.split_graphs(cfg, test_split, cache, tc.window_start, workers=tc.workers)
     t_graphs = time.time() - t0
-    device = pick_device(tc.device)
+    device = pick_device(tc.device) if device is None else device
     torch.manual_seed(tc.seed)
     qspec = QuantSpec(head_bits=head_bits, pol=tc.pol, zero_point=tc.zero_point)
     model = N.EFGCN(cfg, classes, qspec, dropout=tc.dropout).to(device)
+    fwd = model                               # what the training steps call
+    sampler = None
+    if d.enabled:
+        from torch.nn.parallel import DistributedDataParallel as DDP
+        model.sync = DD.Sync(d.group)
+        model.dropout = DD.ShardDropout(tc.dropout)
+        # buffers (BN running statistics, observed ranges) stay equal: every rank updates
+        # them from the same global statistics, so they need no broadcast per step
+        fwd = DDP(model, forward_sync_buffers=False)
+        sampler = DD.GlobalBatchSampler(train_g.n, tc.batch_size, d)
     flip = spec.flip if tc.flip is None else tc.flip
     log(f"{cfg.name}: {classes} classes, {len(train_split)} train / {len(test_split)} test "
         f"samples ({np.mean([len(s) for s in train_split.samples]):.0f} events each), "
-        f"{model.param_count():,} parameters, device {device}; graphs {t_graphs:.1f} s")
+        f"{model.param_count():,} parameters, device {device}"
+        f"{f' x {d.world} ranks' if d.enabled else ''}; graphs {t_graphs:.1f} s")
     metrics = {"config": config_summary(cfg), "train_config": dataclasses.asdict(tc),
                "classes": train_split.classes, "params": model.param_count(), "epochs": [],
                "device": str(device), "train_seconds": 0.0}
+    if d.enabled:
+        metrics["world_size"] = d.world
     float_start, qat_start, in_qat = 0, 0, False
     rng = np.random.default_rng(tc.seed)
     if state is not None:
         _load_into(model, state["model"], ck_path)
         metrics = state["metrics"]
-        _set_rng_states(state, rng, ck_path)
+        _set_rng_states(state, rng, ck_path, device if d.enabled else None)
         if state["phase"] == "float":
             float_start = state["epoch"] + 1
         else:
@@ -351,9 +403,11 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                                           f"fit ({exc})") from None
             if ph == "qat" and not in_qat and n_ep > 0:
                 calibrate(model, train_g, device, tc.calib_batches, tc.batch_size, tc.seed)
-                metrics["calibrated_acc"] = accuracy(predict(model, test_g, "qat", device),
-                                                     test_g.labels)
-                log(f"calibrated: fake-quant test accuracy before QAT {metrics['calibrated_acc']:.4f}")
+                if d.main:
+                    metrics["calibrated_acc"] = accuracy(predict(model, test_g, "qat", device),
+                                                         test_g.labels)
+                    log(f"calibrated: fake-quant test accuracy before QAT "
+                        f"{metrics['calibrated_acc']:.4f}")
             observe_n = tc.observe_qat_epochs if tc.observe_qat_epochs >= 0 else (n_ep + 1) // 2
             for ep in range(start, n_ep):
                 te = time.time()
@@ -366,27 +420,47 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                 it = range(nb) if bar is None else bar(range(nb), desc=f"{ph} {ep + 1}/{n_ep}")
                 live_bar = it if bar is not None else None
                 loss_sum = correct = seen = 0
+                if sampler is not None:
+                    sampler.set_order(order)
+                    shards = sampler.batches()
                 for k in it:
-                    idx = order[k * tc.batch_size:(k + 1) * tc.batch_size]
+                    if sampler is None:
+                        idx = order[k * tc.batch_size:(k + 1) * tc.batch_size]
+                    else:                  # this rank's share of the global batch k
+                        n_global, rows, idx = next(shards)
+                        model.dropout.rows = torch.from_numpy(rows).to(device)
+                        model.dropout.global_n = n_global
                     b = N.to_torch(g.batch(idx)).to(device)
-                    logits = model(b, mode=ph, observe=(ph == "qat" and ep < observe_n))
-                    loss = F.cross_entropy(logits, b.labels)
+                    logits = fwd(b, mode=ph, observe=(ph == "qat" and ep < observe_n))
+                    if sampler is None:
+                        loss = F.cross_entropy(logits, b.labels)
+                    else:  # x world / global size: DDP's average is the global batch's mean
+                        loss_local = F.cross_entropy(logits, b.labels, reduction="sum")
+                        loss = loss_local * (d.world / n_global)
                     opt.zero_grad(set_to_none=True)
                     loss.backward()
                     opt.step()
-                    loss_sum += float(loss.detach()) * len(idx)
+                    if sampler is None:
+                        loss_sum += float(loss.detach()) * len(idx)
+                    else:
+                        loss_sum += float(loss_local.detach())
                     correct += int((logits.argmax(1) == b.labels).sum())
                     seen += len(idx)
                     if bar is not None:
                         it.set_postfix(loss=f"{loss_sum / seen:.3f}", acc=f"{correct / seen:.3f}")
+                if sampler is not None:
+                    loss_sum, correct, seen = DD.reduce_sums([loss_sum, correct, seen], d, device)
                 sched.step()
-                acc = accuracy(predict(model, test_g, ph, device), test_g.labels)
+                acc = (accuracy(predict(model, test_g, ph, device), test_g.labels)
+                       if d.main else None)
                 row = {"phase": ph, "epoch": ep + 1, "loss": loss_sum / max(seen, 1),
                        "train_acc": correct / max(seen, 1), "test_acc": acc,
                        "lr": opt.param_groups[0]["lr"], "seconds": time.time() - te,
                        "augment_seconds": t_aug}
                 metrics["epochs"].append(row)
                 metrics["train_seconds"] = elapsed0 + time.time() - t_train
+                if not d.main:
+                    continue
                 log(f"{ph} epoch {ep + 1}/{n_ep}: loss {row['loss']:.4f} train "
                     f"{row['train_acc']:.4f} test {acc:.4f} ({row['seconds']:.1f} s, "
                     f"augmentation {t_aug:.1f} s)")
@@ -394,9 +468,9 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
                 _save_ckpt(ck_path, {"model": model.state_dict(), "opt": opt.state_dict(),
                                      "sched": sched.state_dict(), "phase": ph, "epoch": ep,
                                      "metrics": metrics, "train_config": dataclasses.asdict(tc),
-                                     **_rng_states(rng, device)})
+                                     **_rng_states(rng, device, d.enabled)})
                 _write_json(out / METRICS, metrics)
-            if ph == "float" and "float_acc" not in metrics:
+            if ph == "float" and "float_acc" not in metrics and d.main:
                 metrics["float_acc"] = accuracy(predict(model, test_g, "float", device),
                                                 test_g.labels)
                 _save_ckpt(out / FLOAT_MODEL, model.state_dict())
@@ -405,6 +479,9 @@ def train(tc: TrainConfig, resume: bool = False, log=print) -> dict:
             live_bar.close()          # clears the bar, so an interruption's line stands alone
         pool.close()
     metrics["train_seconds"] = elapsed0 + time.time() - t_train
+    model.sync = None                 # what follows is rank 0's alone
+    if not d.main:
+        return {}
     if not bool(model.observed):                      # no QAT epochs: calibrate for export
         calibrate(model, train_g, device, tc.calib_batches, tc.batch_size, tc.seed)
     res = finish(model, cfg, train_split.classes, test_split, test_g, tc, out, log, metrics)

@@ -5,6 +5,38 @@ import zipfile
 from pathlib import Path
 
 CHECKPOINTS = ("checkpoint.pt", "float_model.pt")     # what train writes and eval/resume read
+_PARSER = {}          # the train parser, to write an invocation back as arguments (--nproc)
+
+
+def _argv_of(args) -> list[str]:
+    """`efgcn train` arguments that reproduce `args` (every option that differs from its
+    default), without --nproc."""
+    out = []
+    for act in _PARSER["train"]._actions:
+        if not act.option_strings or act.dest in ("help", "nproc"):
+            continue
+        v = getattr(args, act.dest, None)
+        if v is None or v == act.default:
+            continue
+        if act.nargs == 0:
+            out.append(act.option_strings[0])
+        else:
+            out += [act.option_strings[0], str(v)]
+    return out
+
+
+def _launch(args) -> int:
+    """`efgcn train --nproc N`: the same training as N ranks on this machine, through
+    torchrun (`torch.distributed.run --standalone`: a free port on localhost)."""
+    import os
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone",
+           f"--nproc-per-node={args.nproc}", "-m", "efgcn", "train", *_argv_of(args)]
+    print("efgcn: " + " ".join(cmd[1:]), file=sys.stderr)
+    # one torch thread per rank unless asked (torchrun's own default, stated)
+    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "1"))
+    return subprocess.run(cmd, env=env).returncode
 
 
 def check_checkpoints(run_dir) -> None:
@@ -33,9 +65,10 @@ def _model_train(args) -> int:
     from efgcn._optional import require
     from efgcn.model.options import TrainConfig
     require("torch", "train", "efgcn train")
+    if args.nproc < 1:
+        raise ValueError(f"--nproc must be an integer >= 1, got {args.nproc}")
     if args.resume:
         check_checkpoints(args.out)
-    from efgcn.model.train import train
     kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
           if hasattr(args, f.name) and getattr(args, f.name) is not None}
     if args.no_augment:
@@ -48,13 +81,19 @@ def _model_train(args) -> int:
         kw["cache"] = None
     if args.flip is not None:
         kw["flip"] = args.flip == "on"
+    import os
+    if args.nproc > 1 and int(os.environ.get("WORLD_SIZE", "1")) <= 1:     # not yet a rank
+        TrainConfig(**kw)                 # option nonsense: one line here, not once per rank
+        return _launch(args)
+    from efgcn.model.train import train
     try:
         res = train(TrainConfig(**kw), resume=args.resume)
     except KeyboardInterrupt:         # checkpoints are atomic: the last one is whole
         import sys
         print("efgcn: interrupted; resume with --resume", file=sys.stderr)
         return 130
-    print(f"metrics: {args.out}/metrics.json; bundle: {res['bundle']}")
+    if res:                           # rank 0 (the other ranks of a distributed run: {})
+        print(f"metrics: {args.out}/metrics.json; bundle: {res['bundle']}")
     return 0
 
 
@@ -77,6 +116,7 @@ def register(sub) -> None:
     from efgcn.model.options import TrainConfig
     d = TrainConfig()
     p = sub.add_parser("train", help="train EFGCN (float, then QAT), export a bundle, evaluate")
+    _PARSER["train"] = p
     p.add_argument("--dataset", default=d.dataset,
                    help="synth, ncars, ncaltech101, cifar10dvs, mnistdvs")
     p.add_argument("--root", default=d.root, help="dataset folder (local files only)")
@@ -107,7 +147,8 @@ def register(sub) -> None:
                    help="fraction of the training set re-augmented per epoch (synth 0.25, "
                         "recorded datasets 1)")
     p.add_argument("--workers", type=int, default=d.workers,
-                   help="processes building augmented graphs in the background")
+                   help="processes building the graph cache and, in the background, the "
+                        "augmented graphs")
     p.add_argument("--max-train", dest="max_train", type=int, default=None)
     p.add_argument("--max-test", dest="max_test", type=int, default=None)
     p.add_argument("--golden-max", dest="golden_max", type=int, default=None,
@@ -124,6 +165,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device, help="auto (CUDA when present), cpu, cuda")
     p.add_argument("--threads", type=int, default=d.threads, help="torch CPU threads")
+    p.add_argument("--nproc", type=int, default=1,
+                   help="data-parallel ranks on this machine (runs torchrun; one per GPU, "
+                        "gloo on the CPU); several nodes: torchrun -m efgcn train, README")
     p.add_argument("--out", default=d.out, help="run folder (checkpoint, metrics, bundle)")
     p.add_argument("--cache", default=d.cache, help="graph cache folder")
     p.add_argument("--no-cache", action="store_true")

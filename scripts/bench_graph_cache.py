@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""Build rate of the graph cache on 1 and 2 worker processes, and the per-sample cost of
+training, for the time-per-epoch figures of the README ("Training at scale").
+
+    python scripts/bench_graph_cache.py [--recordings 192] [--variant b] [--out DIR]
+
+On synthetic recordings (efgcn data synth's defaults, 128x128 sensor, 100 ms windows):
+  * cache build: `split_graphs` into an empty cache folder with --workers 1 and 2:
+    recordings/s and events/s (reading the files is not included: it is the same for both);
+  * training cost per sample (one process, one torch thread, batch 32): a float step, a QAT
+    step (forward, backward, Adam), a prediction, and the augmentation of a sample with its
+    graph rebuilt (what every epoch pays for each sample with aug-refresh 1, the recorded
+    datasets' default).
+Prints a table and merges a row per run into docs/results/bench_graph_cache.json (--results).
+The machine's load is not controlled: compare numbers from one run only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "bench_graph_cache.json"
+
+
+def log(msg: str) -> None:
+    print(f"[bench_graph_cache {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def cache_rate(cfg, split, workers: int, tmp: Path) -> dict:
+    from efgcn.model import data as D
+    folder = tmp / f"cache-{workers}"
+    shutil.rmtree(folder, ignore_errors=True)
+    stats = {}
+    t0 = time.perf_counter()
+    D.split_graphs(cfg, split, D.GraphCache(folder), workers=workers, stats=stats)
+    dt = time.perf_counter() - t0
+    events = int(sum(len(s) for s in split.samples))
+    return {"workers": workers, "recordings": len(split), "chunks": stats["chunks"],
+            "seconds": round(dt, 3), "recordings_per_s": round(len(split) / dt, 2),
+            "events_per_s": round(events / dt)}
+
+
+def train_cost(cfg, split, graphs, batch: int, steps: int) -> dict:
+    import torch
+    import torch.nn.functional as F
+
+    from efgcn.model import data as D
+    from efgcn.model import net as N
+    from efgcn.model import train as T
+    from efgcn.model.graphs import build_graphs
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    model = N.EFGCN(cfg, len(split.classes), dropout=0.1)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    rng = np.random.default_rng(0)
+
+    def steps_per_sample(mode: str) -> float:
+        model.train()
+        n = 0
+        t0 = time.perf_counter()
+        for k in range(steps):
+            idx = rng.choice(graphs.n, min(batch, graphs.n), replace=False)
+            b = N.to_torch(graphs.batch(idx))
+            loss = F.cross_entropy(model(b, mode=mode, observe=(mode == "qat")), b.labels)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            n += len(idx)
+        return (time.perf_counter() - t0) / n
+
+    float_s = steps_per_sample("float")
+    T.calibrate(model, graphs, torch.device("cpu"), 2, batch)
+    qat_s = steps_per_sample("qat")
+    t0 = time.perf_counter()
+    T.predict(model, graphs, "qat", torch.device("cpu"))
+    predict_s = (time.perf_counter() - t0) / graphs.n
+    t0 = time.perf_counter()
+    aug = [D.augment(s, cfg.sensor_w, cfg.sensor_h, rng, True, 15.0) for s in split.samples]
+    build_graphs(cfg, aug, split.labels, keep_events=False)
+    aug_s = (time.perf_counter() - t0) / len(split)
+    return {"batch_size": batch, "threads": 1, "float_step_ms_per_sample": round(1e3 * float_s, 3),
+            "qat_step_ms_per_sample": round(1e3 * qat_s, 3),
+            "predict_ms_per_sample": round(1e3 * predict_s, 3),
+            "augment_and_graph_ms_per_sample": round(1e3 * aug_s, 3)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--recordings", type=int, default=192)
+    ap.add_argument("--variant", default="b", choices=["s", "b", "l"])
+    ap.add_argument("--steps", type=int, default=6, help="training steps timed per mode")
+    ap.add_argument("--out", help="scratch folder (default: a temporary one, removed)")
+    ap.add_argument("--results", default=str(RESULTS))
+    ap.add_argument("--note", default="", help="the machine and its load, for the row")
+    a = ap.parse_args(argv)
+    if a.recordings < 2:
+        print("bench_graph_cache: --recordings must be >= 2", file=sys.stderr)
+        return 2
+    from efgcn.fileio import atomic_write
+    from efgcn.model import data as D
+    from efgcn.model import synth as S
+    tmp = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench-cache-"))
+    try:
+        log(f"writing {a.recordings} synthetic recordings")
+        root = S.write_dataset(tmp / "synth", S.SynthSpec(), n_train=a.recordings, n_test=2,
+                               seed=3)
+        spec = D.dataset_spec("synth", root)
+        cfg = D.dataset_config(spec, a.variant)
+        split = D.load_split(spec, root, "train")
+        ev = float(np.mean([len(s) for s in split.samples]))
+        rows = []
+        for w in (1, 2):
+            log(f"cache build, {w} worker(s)")
+            rows.append(cache_rate(cfg, split, w, tmp))
+        log("training cost per sample")
+        graphs = D.split_graphs(cfg, split, D.GraphCache(tmp / "cache-1"))
+        cost = train_cost(cfg, split, graphs, 32, a.steps)
+    finally:
+        if not a.out:
+            shutil.rmtree(tmp, ignore_errors=True)
+    row = {"measured": f"{time.strftime('%Y-%m-%d')}: python scripts/bench_graph_cache.py "
+                       f"--recordings {a.recordings} --variant {a.variant}",
+           "machine": f"{platform.machine()}, {os.cpu_count()} CPUs"
+                      + (f", {a.note}" if a.note else ""),
+           "config": cfg.name, "events_per_recording": round(ev), "cache_build": rows,
+           "speedup_2_workers": round(rows[1]["recordings_per_s"] / rows[0]["recordings_per_s"], 2),
+           "train_cost": cost}
+    print(f"{cfg.name}, {len(split)} recordings of {ev:.0f} events")
+    print("| workers | recordings/s | events/s | s |\n|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['workers']} | {r['recordings_per_s']} | {r['events_per_s']:,} | "
+              f"{r['seconds']} |")
+    print("per sample (ms): " + ", ".join(f"{k} {v}" for k, v in cost.items()))
+    path = Path(a.results)
+    data = json.loads(path.read_text()) if path.exists() else {"rows": []}
+    data["rows"] = [r for r in data["rows"] if r["measured"] != row["measured"]] + [row]
+    atomic_write(path, json.dumps(data, indent=2) + "\n")
+    log(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
