@@ -6,9 +6,12 @@ What this proves: the flow's TCL is valid Tcl 8.6 that runs end to end; every fi
 exists; the steps come in the documented order (RTL before the block design, the module
 reference after its wrapper, synth -> opt -> place -> phys_opt -> route -> timing gate ->
 bitstream -> .xsa -> .hwh); every preset gives the same command sequence up to its own
-files and clock; the timing, version, board and clock gates stop the build. What it does
-not prove: that Vivado accepts the IP names, properties and pin names (see vivado/README.md;
-nothing here has run on real Vivado).
+files and clock; the timing, version, board and clock gates stop the build. The stubs
+refuse what Vivado refuses as far as it is written down: IP VLNVs, CONFIG.* parameters and
+pins outside vivado/stubs/ip_catalog.txt (from the product guides), report options outside
+UG835, a PL clock the PS's PLL and integer dividers cannot make. What it does not prove:
+that the list is complete and right, or that Vivado accepts the RTL and the design (see
+vivado/README.md; nothing here has run on real Vivado).
 """
 from __future__ import annotations
 
@@ -211,12 +214,18 @@ def test_every_preset_gives_a_consistent_command_sequence(builds):
         build, r = builds[p]
         assert r.returncode == 0, (p, r.stdout[-2000:] + r.stderr[-2000:])
         cs = calls(build)
-        # the preset's own clock reaches the PS
+        # the preset's own clock reaches the clocking wizard; pl_clk0 stays at 100 MHz
         ps = next(c["args"] for c in cs if c["cmd"] == "set_property" and c["args"][0] == "-dict"
                   and "PSU__CRL_APB__PL0_REF_CTRL__FREQMHZ" in c["args"][1])
         f = dict(zip(ps[1].split()[::2], ps[1].split()[1::2]))
-        assert float(f["CONFIG.PSU__CRL_APB__PL0_REF_CTRL__FREQMHZ"]) == \
-            get_config(p).clock_hz / 1e6
+        assert float(f["CONFIG.PSU__CRL_APB__PL0_REF_CTRL__FREQMHZ"]) == 100
+        cw = next(c["args"] for c in cs if c["cmd"] == "set_property" and c["args"][0] == "-dict"
+                  and "CLKOUT1_REQUESTED_OUT_FREQ" in c["args"][1])
+        f = dict(zip(cw[1].split()[::2], cw[1].split()[1::2]))
+        assert float(f["CONFIG.CLKOUT1_REQUESTED_OUT_FREQ"]) == get_config(p).clock_hz / 1e6
+        info = json.loads((build / "out" / "build_info.json").read_text())
+        assert abs(info["core_clock_mhz"] - get_config(p).clock_hz / 1e6) < 1e-4 * \
+            info["core_clock_mhz"] and info["requested_clock_mhz"] == get_config(p).clock_hz / 1e6
         # the preset's own generated package is what is read
         pkg = build / "gen" / "efgcn_cfg_pkg.sv"
         assert str(pkg) in [f for _c, f in files_read(cs)]
@@ -229,9 +238,9 @@ def test_every_preset_gives_a_consistent_command_sequence(builds):
         seq = _normalised(builds[p][0], p)
         assert [s[0] for s in seq] == [s[0] for s in ref], p
         diff = [(a, b) for a, b in zip(seq, ref) if a != b]
-        # only the PL clock may differ between presets (all are 200 MHz today)
+        # only the core clock may differ between presets (all are 200 MHz today)
         for a, b in diff:
-            assert a[0] == "set_property" and "FREQMHZ" in a[2], (p, a, b)
+            assert a[0] == "set_property" and "CLKOUT1_REQUESTED_OUT_FREQ" in a[2], (p, a, b)
 
 
 def test_prepare_without_top_refuses_or_uses_the_real_top(tmp_path):
@@ -250,7 +259,7 @@ def test_prepare_without_top_refuses_or_uses_the_real_top(tmp_path):
     ({"EFGCN_STUB_WHS": "-0.002"}, "TIMING NOT MET"),
     ({"EFGCN_STUB_VERSION": "2023.2"}, "pinned to Vivado " + PIN),
     ({"EFGCN_STUB_NO_BOARD": "1"}, "board part xilinx.com:zcu104:part0:1.1 is not installed"),
-    ({"EFGCN_STUB_PL0_MHZ": "187.5"}, "pl_clk0 is 187.5 MHz"),
+    ({"EFGCN_STUB_VERSION": "2024.10"}, "pinned to Vivado " + PIN),
 ])
 def test_gates_stop_the_build(tmp_path, env, why):
     r = make("stub-bitstream", tmp_path, "tiny-32", env)
@@ -302,6 +311,115 @@ def test_bd_pins_must_exist_on_the_wrapper(tmp_path):
     assert "has no interface 's_axi_ctrl'" in r.stdout + r.stderr
 
 
+def test_update_release_is_accepted(tmp_path):
+    """2024.1.2 is a 2024.1 update release (same IP versions): the pin accepts it."""
+    r = make("stub-bitstream", tmp_path, "tiny-32", {"EFGCN_STUB_VERSION": PIN + ".2"})
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert f"Vivado {PIN}.2 (pinned {PIN})" in r.stdout
+
+
+def _tcl(tmp_path, script: str):
+    """Run a Tcl snippet with the Vivado stubs, common.tcl and the block-design procs."""
+    f = tmp_path / "snippet.tcl"
+    f.write_text(f"source {VIVADO / 'common.tcl'}\nsource {VIVADO / 'bd' / 'efgcn_bd.tcl'}\n"
+                 + script)
+    return subprocess.run(["tclsh", str(VIVADO / "stubs" / "stub_shell.tcl"), str(f)],
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                          env={**os.environ, "EFGCN_STUB_LOG": str(tmp_path / "calls.jsonl")})
+
+
+PS = ('set ps [create_bd_cell -type ip -vlnv xilinx.com:ip:zynq_ultra_ps_e:3.5 ps]\n'
+      'apply_bd_automation -rule xilinx.com:bd_rule:zynq_ultra_ps_e '
+      '-config {apply_board_preset "1"} $ps\n')
+
+
+@pytest.mark.parametrize("mhz,src,act", [
+    ("100", "IOPLL", "99.999000"),        # the preset: IOPLL 1499.985 MHz / 15
+    ("200", "IOPLL", None),               # /7 = 214.3, /8 = 187.5: the nearest is refused
+    ("200", "DPLL", "199.998000"),        # DPLL_TO_LPD 399.996 MHz / 2: an explicit PLL works
+    ("150", "RPLL", None),                # RPLL 1066.656 MHz: /7 = 152.4
+])
+def test_pl_clock_follows_the_ps_dividers(tmp_path, mhz, src, act):
+    """The stub's PS makes pl_clk0 from a preset PLL over integer dividers and the flow's
+    check refuses what they cannot make: 200 MHz straight from pl_clk0 fails."""
+    r = _tcl(tmp_path, PS + f"set_property CONFIG.PSU__CRL_APB__PL0_REF_CTRL__SRCSEL {src} $ps\n"
+             f"puts ACT=[efgcn_ps_pl0 $ps {mhz}]\n")
+    if act is None:
+        assert r.returncode == 1 and f"pl_clk0 is " in r.stderr and f"not {mhz} MHz" in r.stderr
+    else:
+        assert r.returncode == 0, r.stderr
+        assert f"ACT={act}" in r.stdout
+
+
+def test_clocking_wizard_follows_its_input(tmp_path):
+    """clk_out1 is what the MMCM makes from the propagated pl_clk0 (x2 overall for 200 MHz
+    from 99.999 MHz, VCO within 800..1600 MHz); a PRIM_IN_FREQ other than the propagated clock
+    fails validation."""
+    cw = ('set cw [create_bd_cell -type ip -vlnv xilinx.com:ip:clk_wiz:6.0 cw]\n'
+          'set_property CONFIG.CLKOUT1_REQUESTED_OUT_FREQ 200 $cw\n'
+          'connect_bd_net [get_bd_pins ps/pl_clk0] [get_bd_pins cw/clk_in1]\n')
+    r = _tcl(tmp_path, PS + "efgcn_ps_pl0 $ps 100\n" + cw + "validate_bd_design\n"
+             "puts F=[get_property CONFIG.FREQ_HZ [get_bd_pins cw/clk_out1]]\n"
+             "puts M=[get_property CONFIG.MMCM_CLKFBOUT_MULT_F $cw],"
+             "[get_property CONFIG.MMCM_DIVCLK_DIVIDE $cw],"
+             "[get_property CONFIG.MMCM_CLKOUT0_DIVIDE_F $cw]\n")
+    assert r.returncode == 0, r.stderr
+    assert "F=199998000" in r.stdout
+    m, d, o = (float(v) for v in re.search(r"M=(\S+)", r.stdout).group(1).split(","))
+    assert m / (d * o) == 2 and 800 <= 100 * m / d <= 1600
+    r = _tcl(tmp_path, PS + "efgcn_ps_pl0 $ps 100\n" + cw +
+             "set_property CONFIG.PRIM_IN_FREQ 100.000 $cw\nvalidate_bd_design\n")
+    assert r.returncode == 1 and "does not match its source" in r.stderr
+
+
+def test_report_options_are_ug835s(tmp_path):
+    """report_utilization has no -format in 2024.1: the stub refuses it, as Vivado would."""
+    r = _tcl(tmp_path, "report_utilization -hierarchical -format xml -file u.xml\n")
+    assert r.returncode == 1 and "Unknown option '-format'" in r.stderr
+    assert _tcl(tmp_path, "report_utilization -hierarchical -hierarchical_depth 8 "
+                          "-file u.rpt\n").returncode == 0
+
+
+@pytest.mark.parametrize("old,new,why", [
+    ("CONFIG.c_include_sg {0}", "CONFIG.c_include_sgg {0}", "no parameter 'CONFIG.c_include_sgg'"),
+    ("CONFIG.USE_LOCKED {true}", "CONFIG.USE_LOCK {true}", "no parameter 'CONFIG.USE_LOCK'"),
+    ("CONFIG.PSU__USE__IRQ0 {1}", "CONFIG.PSU__USE_IRQ0 {1}", "no parameter 'CONFIG.PSU__USE_IRQ0'"),
+    ("xilinx.com:ip:axi_dma:7.1", "xilinx.com:ip:axi_dma:7.2", "'xilinx.com:ip:axi_dma:7.2' not found"),
+    ("proc_sys_reset_0/dcm_locked", "proc_sys_reset_0/dcm_lock", "has no pin 'dcm_lock'"),
+    ("axi_dma_0/M_AXIS_MM2S]", "axi_dma_0/M_AXIS_MM2SS]", "has no interface 'M_AXIS_MM2SS'"),
+])
+def test_bd_misspellings_fail_the_dry_run(tmp_path, old, new, why):
+    """Every IP VLNV, CONFIG.* parameter and pin of the block design is checked against
+    vivado/stubs/ip_catalog.txt: one misspelling and the stubbed build stops."""
+    r = make("prepare", tmp_path, "tiny-32", TOP_STUB="0" if HAVE_TOP else "1")
+    assert r.returncode == 0, r.stderr
+    bd = (VIVADO / "bd" / "efgcn_bd.tcl").read_text()
+    assert bd.count(old) == 1, old
+    vdir = tmp_path / "vivado"
+    shutil.copytree(VIVADO, vdir, ignore=shutil.ignore_patterns("build"))
+    (vdir / "bd" / "efgcn_bd.tcl").write_text(bd.replace(old, new))
+    build = tmp_path / "tiny-32"
+    r = subprocess.run([str(vdir / "stubs" / "vivado"), "-mode", "batch", "-source",
+                        str(vdir / "build.tcl"), "-tclargs", "-config_tcl",
+                        str(build / "config.tcl")], cwd=build, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 1 and why in r.stdout + r.stderr, r.stdout[-1500:] + r.stderr[-1500:]
+    assert not list((build / "out").glob("*.bit"))
+
+
+def test_ip_catalog_names_its_sources():
+    """Every IP of the catalog names the guide and version it was written down from."""
+    ips = [ln.split() for ln in (VIVADO / "stubs" / "ip_catalog.txt").read_text().splitlines()
+           if ln.startswith("ip ")]
+    assert {i[1] for i in ips} >= {"zynq_ultra_ps_e", "axi_dma", "clk_wiz", "axi_intc",
+                                   "smartconnect", "proc_sys_reset"}
+    for i in ips:
+        assert re.fullmatch(r"(PG|UG)\d{3}", i[3]) and re.fullmatch(r"v\d+\.\d+", i[4]), i
+    bd = (VIVADO / "bd" / "efgcn_bd.tcl").read_text()
+    for vlnv in re.findall(r"-vlnv (\S+)", bd):
+        assert vlnv in [i[2] for i in ips], vlnv
+
+
 def test_ooc_flow(tmp_path):
     r = make("stub-ooc", tmp_path, "b-128-100ms", MODULE="efgcn_axil_regs")
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
@@ -313,6 +431,10 @@ def test_ooc_flow(tmp_path):
                    for c in cs)
     xdc = next(c["args"] for c in cs if c["cmd"] == "read_xdc")
     assert xdc[:2] == ["-mode", "out_of_context"]
+    # the clock constraint is the preset's clock_hz, not a fixed period
+    clk = [c["args"][-1] for c in cs if c["cmd"] == "read_xdc"][-1]
+    assert Path(clk).name == "ooc_clock.xdc"
+    assert "create_clock -period 5.000 " in Path(clk).read_text()
     assert json.loads((build / "ooc" / "efgcn_axil_regs" / "summary.json").read_text())
     r = make("stub-ooc", tmp_path, "b-128-100ms", MODULE="no_such_module")
     assert r.returncode != 0 and "no module no_such_module" in r.stderr
@@ -481,9 +603,10 @@ TIMING = """\
 | -------------
 ------------------------------------------------------------------------------------------------
 
-Clock     Waveform(ns)         Period(ns)      Frequency(MHz)
------     ------------         ----------      --------------
-clk_pl_0  {{0.000 2.500}}        5.000           200.000         
+Clock                            Waveform(ns)         Period(ns)      Frequency(MHz)
+-----                            ------------         ----------      --------------
+clk_pl_0                         {{0.000 5.000}}        10.000          99.999          
+  clk_out1_efgcn_bd_clk_wiz_0_0  {{0.000 2.500}}        5.000           199.998         
 
 """
 
@@ -512,8 +635,13 @@ def test_timing_gate():
                         verdict="All user specified timing constraints are met.")
     t = parse_reports.parse_timing_summary(met)
     assert (t["wns"], t["whs"], t["wpws"], t["met"]) == (0.123, 0.010, 1.458, True)
-    assert t["clocks"] == [{"name": "clk_pl_0", "waveform": "{0.000 2.500}", "period_ns": 5.0,
-                            "freq_mhz": 200.0}]
+    assert t["clocks"] == [
+        {"name": "clk_pl_0", "waveform": "{0.000 5.000}", "period_ns": 10.0, "freq_mhz": 99.999,
+         "generated": False},
+        {"name": "clk_out1_efgcn_bd_clk_wiz_0_0", "waveform": "{0.000 2.500}", "period_ns": 5.0,
+         "freq_mhz": 199.998, "generated": True}]
+    assert parse_reports.core_clock_timed(t, 199.998)[0]
+    assert not parse_reports.core_clock_timed(t, 200.0)[0]     # timed, but not at this clock
     assert parse_reports.timing_ok(t)[0]
     bad = TIMING.format(wns="-0.071", tns="-1.204", nf=23,
                         verdict="Timing constraints are not met.")

@@ -45,7 +45,7 @@ bitstream: check-vivado prepare
 	cd $(BUILD) && $(VIVADO_RUN) -log vivado_bitstream.log -source $(CURDIR)/build.tcl \
 	  -tclargs -config_tcl $(BUILD)/config.tcl
 	$(PY) $(CURDIR)/parse_reports.py --reports $(BUILD)/reports --out $(BUILD)/reports/summary.json \
-	  --check-timing --ensure-hwh $(BUILD)/out
+	  --check-timing --build-info $(BUILD)/out/build_info.json --ensure-hwh $(BUILD)/out
 	@echo "EFGCN: $(BUILD)/out:" && ls $(BUILD)/out
 
 ooc: check-vivado

@@ -15,7 +15,8 @@
 # write_bitstream -> write_hw_platform -fixed -include_bit (.xsa) -> the .hwh next to the
 # .bit (PYNQ loads <name>.bit with <name>.hwh).
 #
-# Outputs under the build dir: out/<name>.{bit,hwh,xsa}, reports/*.rpt (+ .xml), checkpoints.
+# Outputs under the build dir: out/<name>.{bit,hwh,xsa}, out/build_info.json (with the core
+# clock the MMCM really makes), reports/*.rpt, checkpoints.
 
 set efgcn_here [file dirname [file normalize [info script]]]
 source [file join $efgcn_here common.tcl]
@@ -125,8 +126,11 @@ if {[llength $hwh] > 0} {
 efgcn_write_json [file join $outdir build_info.json] [dict create \
   config $EFGCN(config) vivado [version -short] part $EFGCN(part) \
   board_part $EFGCN(board_part) wns_ns $wns whs_ns $whs parameters $EFGCN(parameters) \
+  requested_clock_mhz $EFGCN(clk_mhz) core_clock_mhz $EFGCN(core_clock_mhz) \
+  pl0_mhz $EFGCN(pl0_mhz) \
   random_params $EFGCN(random_params) top_stub $EFGCN(top_stub) bitstream $name.bit] \
-  {wns_ns whs_ns random_params top_stub}
+  {wns_ns whs_ns requested_clock_mhz core_clock_mhz pl0_mhz random_params top_stub}
 efgcn_step done
 efgcn_warn_random
-puts "EFGCN BUILD OK: [file join $outdir $name.bit] (WNS $wns ns, WHS $whs ns)"
+puts "EFGCN BUILD OK: [file join $outdir $name.bit] (WNS $wns ns, WHS $whs ns at\
+  $EFGCN(core_clock_mhz) MHz)"

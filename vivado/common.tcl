@@ -30,9 +30,13 @@ proc efgcn_step {name} {
 }
 
 # The pinned Vivado version (vivado/VIVADO_VERSION): BD TCL and IP versions are tied to it.
+# Its update releases (2024.1 -> 2024.1.2) carry the same IP versions and are accepted.
+proc efgcn_version_ok {want have} {
+  return [regexp "^[string map {. \\.} $want](\\.\[0-9\]+)?\$" $have]
+}
 proc efgcn_check_version {want} {
   set have [version -short]
-  if {$have ne $want} {
+  if {![efgcn_version_ok $want $have]} {
     efgcn_die "this flow is pinned to Vivado $want (vivado/VIVADO_VERSION), this is $have.\
       Install $want, or port the flow (IP versions in vivado/bd/efgcn_bd.tcl) and change the pin."
   }
@@ -91,14 +95,11 @@ proc efgcn_worst_slack {kind} {
   return $slack
 }
 
-# report_utilization -hierarchical also as XML where this Vivado has -format xml.
+# Flat and hierarchical utilization as text (report_utilization has no XML output in
+# 2024.1, UG835); vivado/parse_reports.py reads the text tables.
 proc efgcn_util_reports {prefix depth} {
   report_utilization -file ${prefix}_utilization.rpt
   report_utilization -hierarchical -hierarchical_depth $depth -file ${prefix}_utilization_hier.rpt
-  if {[catch {report_utilization -hierarchical -hierarchical_depth $depth -format xml \
-                -file ${prefix}_utilization_hier.xml} err]} {
-    puts "EFGCN: no XML utilization report ($err)"
-  }
 }
 
 # A flat JSON object; the values of `numeric` keys are written as numbers, the rest as strings

@@ -9,14 +9,17 @@ Reads what vivado/build.tcl (or ooc_synth.tcl) wrote:
   "4. ARITHMETIC"; columns found by their header, so the pre-2020 layout without
   "Prohibited" reads too; 7-series names "Slice LUTs"/"Slice Registers" as well);
 * `report_utilization -hierarchical` text ("Instance | Module | Total LUTs | Logic LUTs |
-  LUTRAMs | SRLs | FFs | RAMB36 | RAMB18 | URAM | DSP Blocks", depth from the indentation)
-  and its `-format xml` twin (RptDoc/section/table/tablerow, tableheader/tablecell contents);
+  LUTRAMs | SRLs | FFs | RAMB36 | RAMB18 | URAM | DSP Blocks", depth from the indentation;
+  report_utilization writes no XML in 2024.1, UG835);
 * `report_timing_summary` text: the "Design Timing Summary" row (WNS TNS ... TPWS Total
   Endpoints; "NA" when nothing is constrained), the verdict line ("All user specified timing
-  constraints are met." / "Timing constraints are not met."), the "Clock Summary".
+  constraints are met." / "Timing constraints are not met."), the "Clock Summary" (generated
+  clocks indented under their master).
 
 --check-timing exits 1 unless the routed summary has WNS >= 0, WHS >= 0, WPWS >= 0 and no
-"not met" verdict (a summary with nothing constrained fails too). --ensure-hwh puts
+"not met" verdict (a summary with nothing constrained fails too); with --build-info it also
+needs a clock at the build's core_clock_mhz in the Clock Summary (timing met at another
+clock says nothing about the core's). --ensure-hwh puts
 <name>.hwh next to every <name>.bit in the folder, taking it out of <name>.xsa (a zip) when
 Vivado left none (PYNQ's Overlay needs the .hwh beside the .bit).
 """
@@ -26,7 +29,6 @@ import argparse
 import json
 import re
 import sys
-import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -155,35 +157,6 @@ def parse_hier_utilization(text: str) -> list[dict]:
     raise ReportError("no 'Instance | Module' table: not a hierarchical utilization report")
 
 
-def parse_hier_utilization_xml(text: str) -> list[dict]:
-    """report_utilization -hierarchical -format xml -> the same rows. The hierarchy is either
-    nested <tablerow> elements or leading spaces in the instance cell; both are read."""
-    root = ET.fromstring(text)
-    table = root.find(".//table")
-    if table is None:
-        raise ReportError("no <table> in the XML report")
-    rows = table.findall("tablerow")
-    if not rows:
-        raise ReportError("empty XML table")
-    names = [h.get("contents", "").strip() for h in rows[0].findall("tableheader")]
-    if names[:2] != ["Instance", "Module"]:
-        raise ReportError(f"XML table header {names[:2]} is not Instance, Module")
-    out = []
-
-    def walk(elems, depth):
-        for r in elems:
-            cells = [c.get("contents", "") for c in r.findall("tablecell")]
-            if len(cells) == len(names):
-                lead = (len(cells[0]) - len(cells[0].lstrip())) // 2
-                row = _hier_row(names, cells)
-                row["depth"] = max(depth, lead)
-                out.append(row)
-            walk(r.findall("tablerow"), depth + 1)
-
-    walk(rows[1:], 0)
-    return out
-
-
 _TS_KEYS = ("wns", "tns", "tns_failing", "tns_total", "whs", "ths", "ths_failing", "ths_total",
             "wpws", "tpws", "tpws_failing", "tpws_total")
 
@@ -219,10 +192,12 @@ def parse_timing_summary(text: str) -> dict:
     k = text.find("| Clock Summary")
     if k >= 0:
         for line in text[k:].splitlines()[4:]:
-            m = re.match(r"^(\S+)\s+(\{[^}]*\})\s+(\d+\.\d+)\s+(\d+\.\d+)\s*$", line)
+            # generated clocks are indented under the clock they derive from
+            m = re.match(r"^( *)(\S+)\s+(\{[^}]*\})\s+(\d+\.\d+)\s+(\d+\.\d+)\s*$", line)
             if m:
-                clocks.append({"name": m.group(1), "waveform": m.group(2),
-                               "period_ns": float(m.group(3)), "freq_mhz": float(m.group(4))})
+                clocks.append({"name": m.group(2), "waveform": m.group(3),
+                               "period_ns": float(m.group(4)), "freq_mhz": float(m.group(5)),
+                               "generated": bool(m.group(1))})
             elif clocks and not line.strip():
                 break
     out["clocks"] = clocks
@@ -240,6 +215,15 @@ def timing_ok(t: dict) -> tuple[bool, str]:
     if t.get("met") is False:
         return False, "the report says: Timing constraints are not met."
     return True, f"timing met: WNS {t['wns']} ns, WHS {t['whs']} ns"
+
+
+def core_clock_timed(t: dict, mhz: float) -> tuple[bool, str]:
+    """The Clock Summary lists a clock at `mhz` (as Vivado prints it, 3 decimals)."""
+    have = [c["freq_mhz"] for c in t.get("clocks", [])]
+    if any(abs(f - mhz) <= 0.0005 + 1e-9 for f in have):
+        return True, f"core clock {mhz:.3f} MHz is timed"
+    return False, (f"no clock at the core clock {mhz:.3f} MHz in the timing summary "
+                   f"(clocks: {', '.join(f'{f:.3f}' for f in have) or 'none'} MHz)")
 
 
 def ensure_hwh(outdir: Path) -> list[Path]:
@@ -277,8 +261,6 @@ def collect(reports: Path) -> dict:
                 out["timing"][p.stem] = parse_timing_summary(text)
         except ReportError as e:
             raise ReportError(f"{p}: {e}") from None
-    for p in sorted(reports.glob("*_utilization_hier.xml")):
-        out["hierarchy"][p.stem + "_xml"] = parse_hier_utilization_xml(p.read_text())
     return out
 
 
@@ -289,6 +271,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check-timing", action="store_true",
                     help="exit 1 unless route_timing_summary.rpt meets timing")
     ap.add_argument("--ensure-hwh", type=Path, default=None, metavar="OUTDIR")
+    ap.add_argument("--build-info", type=Path, default=None,
+                    help="build_info.json: --check-timing also needs its core_clock_mhz timed")
     a = ap.parse_args(argv)
     try:
         data = collect(a.reports)
@@ -302,6 +286,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"parse_reports: no route_timing_summary.rpt in {a.reports}", file=sys.stderr)
             return 1
         ok, why = timing_ok(t)
+        if ok and a.build_info:
+            try:
+                mhz = float(json.loads(a.build_info.read_text())["core_clock_mhz"])
+            except (OSError, ValueError, KeyError) as e:
+                print(f"parse_reports: {a.build_info}: no core_clock_mhz ({e})", file=sys.stderr)
+                return 1
+            ok, why = core_clock_timed(t, mhz)
         data["timing_met"] = ok
         print(f"parse_reports: {why}", file=sys.stderr if not ok else sys.stdout)
         status = 0 if ok else 1

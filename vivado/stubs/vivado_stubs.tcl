@@ -6,12 +6,25 @@
 # Every stub appends one JSON line {"cmd": ..., "args": [...]} to $EFGCN_STUB_LOG (default
 # ./vivado_stub_calls.jsonl) and returns a plausible value. Stubs that read files check that
 # the files exist (an error, like Vivado's, otherwise); stubs that write files write small fake
-# ones; report commands write fake reports in Vivado's text/XML layouts, so that
-# vivado/parse_reports.py runs on them. Knobs (environment):
+# ones; report commands write fake reports in Vivado's text layouts, so that
+# vivado/parse_reports.py runs on them.
+#
+# Block-design IP is checked against ip_catalog.txt (VLNVs, CONFIG.* parameters, pins and
+# interface pins written down from the AMD product guides): anything else is an error, as in
+# Vivado. Two IP are modelled where the flow depends on their numbers:
+#   * the PS's PL clocks: a PS PLL of the ZCU104 preset (IOPLL 1499.985 MHz, RPLL 1066.656,
+#     DPLL_TO_LPD 399.996: PSS_REF_CLK 33.333 MHz x FBDIV / 2, DPLL / 3) over two integer
+#     dividers of 1..63 (PL0_REF_CTRL DIVISOR0/1), the nearest frequency to the request, as
+#     the PS configuration wizard picks it: ACT_FREQMHZ and pl_clk<n>'s FREQ_HZ;
+#   * the clocking wizard: an MMCME4 (VCO 800..1600 MHz, DS925 speed grade -2; integer
+#     CLKFBOUT_MULT 2..128, DIVCLK 1..106, CLKOUT0 1..128) fed with the frequency propagated
+#     from the PS pin its clk_in1 is connected to: MMCM_* and clk_out1's FREQ_HZ. A
+#     PRIM_IN_FREQ that disagrees with the propagated clock fails validate_bd_design.
+# Knobs (environment):
 #   EFGCN_STUB_VERSION   what `version -short` says (default: vivado/VIVADO_VERSION)
 #   EFGCN_STUB_WNS / EFGCN_STUB_WHS   routed worst setup / hold slack in ns (0.412 / 0.011)
-#   EFGCN_STUB_PL0_MHZ   the PS's actual pl_clk0 frequency (199.998001)
 #   EFGCN_STUB_NO_BOARD  1: the ZCU104 board part is "not installed"
+#   EFGCN_STUB_CATALOG   another IP catalog file (tests)
 # An unknown command stays an error ("invalid command name"): the stub list is complete.
 
 namespace eval efgcn_stub {
@@ -22,7 +35,142 @@ namespace eval efgcn_stub {
   variable bd_files {}       ;# block designs created
   variable generated {}      ;# bd file -> files generate_target/make_wrapper wrote
   variable synth_top ""
-  variable cells {}          ;# bd cell name -> {pins {...} intfs {...}} ({} for IP cells)
+  variable cells {}          ;# bd cell name -> {kind module pins {..} intfs {..}} or
+                             ;#                 {kind ip ip <name> cfg {CONFIG.X value ...}}
+  variable nets {}           ;# connect_bd_net pin lists
+  variable catalog [dict create]  ;# ip name -> {vlnv .. source .. prop {..} pin {..} intf {..}}
+
+  # ip_catalog.txt: what each IP of the block design has (see the file's header).
+  proc load_catalog {path} {
+    variable catalog
+    set fh [open $path r]
+    set lines [split [read $fh] "\n"]
+    close $fh
+    foreach line $lines {
+      set line [string trim $line]
+      if {$line eq "" || [string index $line 0] eq "#"} { continue }
+      set kind [lindex $line 0]
+      set name [lindex $line 1]
+      switch -- $kind {
+        ip { dict set catalog $name [dict create vlnv [lindex $line 2] \
+                                       source [lrange $line 3 end] prop {} pin {} intf {}] }
+        prop - pin - intf {
+          if {![dict exists $catalog $name]} { error "$path: '$kind $name' before 'ip $name'" }
+          dict with catalog $name { lappend $kind [lindex $line 2] }
+        }
+        default { error "$path: unknown entry '$kind'" }
+      }
+    }
+  }
+
+  proc ip_by_vlnv {vlnv} {
+    variable catalog
+    dict for {name info} $catalog {
+      if {[dict get $info vlnv] eq $vlnv} { return $name }
+    }
+    return ""
+  }
+
+  proc known {ip kind item} {
+    variable catalog
+    foreach pat [dict get $catalog $ip $kind] {
+      if {[string match $pat $item]} { return 1 }
+    }
+    return 0
+  }
+
+  # A BD object name -> its cell name when it is a cell of this design, else "".
+  proc cell_of {obj} {
+    variable cells
+    set c [string trimleft $obj /]
+    if {[dict exists $cells $c]} { return $c }
+    return ""
+  }
+
+  proc check_config {cell name} {
+    variable cells
+    variable catalog
+    set info [dict get $cells $cell]
+    if {[dict get $info kind] ne "ip"} { return }
+    set ip [dict get $info ip]
+    set param [regsub {\.VALUE_SRC$} [string range $name 7 end] ""]
+    if {![known $ip prop $param]} {
+      error "ERROR: \[BD 41-1276\] /$cell: no parameter '$name' on $ip\
+        ([dict get $catalog $ip vlnv], [dict get $catalog $ip source];\
+        stub list vivado/stubs/ip_catalog.txt)"
+    }
+  }
+
+  proc cfg {cell name default} {
+    variable cells
+    set c [dict get $cells $cell cfg]
+    if {[dict exists $c CONFIG.$name]} { return [dict get $c CONFIG.$name] }
+    return $default
+  }
+
+  # ---- PS PL clocks (ZCU104 preset) ----
+  variable pss_ref_mhz 33.333
+  proc pll_mhz {src} {
+    variable pss_ref_mhz
+    switch -- $src {
+      IOPLL { return [expr {$pss_ref_mhz * 90 / 2}] }
+      RPLL  { return [expr {$pss_ref_mhz * 64 / 2}] }
+      DPLL  { return [expr {$pss_ref_mhz * 72 / 2 / 3}] }
+      default { error "ERROR: PSU__CRL_APB__PL*_REF_CTRL__SRCSEL '$src' is not IOPLL, RPLL or DPLL (stub)" }
+    }
+  }
+  # {act d0 d1}: the divider pair nearest to the request (the smaller product on a tie)
+  proc pl_clock {cell n} {
+    set want [cfg $cell PSU__CRL_APB__PL${n}_REF_CTRL__FREQMHZ 100]
+    set pll [pll_mhz [cfg $cell PSU__CRL_APB__PL${n}_REF_CTRL__SRCSEL IOPLL]]
+    set best {}
+    for {set d0 1} {$d0 <= 63} {incr d0} {
+      for {set d1 1} {$d1 <= 63} {incr d1} {
+        set f [expr {$pll / ($d0 * $d1)}]
+        set err [expr {abs($f - $want)}]
+        if {$best eq "" || $err < [lindex $best 0] - 1e-9} { set best [list $err $f $d0 $d1] }
+      }
+    }
+    return [list [format %.6f [lindex $best 1]] [lindex $best 2] [lindex $best 3]]
+  }
+
+  # ---- clocking wizard ----
+  # The input frequency: the PS pl_clk<n> on clk_in1's net (what IP integrator propagates).
+  proc wiz_input_mhz {cell} {
+    variable nets
+    variable cells
+    foreach net $nets {
+      if {"$cell/clk_in1" ni $net} { continue }
+      foreach p $net {
+        lassign [split $p /] c pin
+        if {[dict exists $cells $c] && [dict get $cells $c kind] eq "ip" &&
+            [dict get $cells $c ip] eq "zynq_ultra_ps_e" && [regexp {^pl_clk([0-3])$} $pin -> n]} {
+          return [lindex [pl_clock $c $n] 0]
+        }
+      }
+    }
+    return ""
+  }
+  # {fout M D O}: an exact solution for the nominal ratio if one exists, else the nearest.
+  proc mmcm {cell} {
+    set fin [wiz_input_mhz $cell]
+    if {$fin eq ""} { error "ERROR: \[BD 41-758\] /$cell/clk_in1 has no clock source (stub)" }
+    set want [cfg $cell CLKOUT1_REQUESTED_OUT_FREQ 100.000]
+    set nominal [expr {round($fin)}]    ;# the wizard works on the requested ratio
+    set best {}
+    for {set d 1} {$d <= 106} {incr d} {
+      if {$nominal / double($d) < 10} { break }
+      for {set m 2} {$m <= 128} {incr m} {
+        set vco [expr {$nominal * $m / double($d)}]
+        if {$vco < 800 || $vco > 1600} { continue }
+        set o [expr {max(1, min(128, round($vco / $want)))}]
+        set err [expr {abs($vco / $o - $want)}]
+        if {$best eq "" || $err < [lindex $best 0] - 1e-9} { set best [list $err $m $d $o] }
+      }
+    }
+    lassign $best - m d o
+    return [list [expr {$fin * $m / double($d) / $o}] $m $d $o]
+  }
 
   # Ports and IP-integrator interface names of Verilog module `name` in `text`
   # (ANSI port list; interfaces from (* X_INTERFACE_INFO = "vlnv NAME LOGICAL" *)).
@@ -52,9 +200,18 @@ namespace eval efgcn_stub {
       error "ERROR: \[BD 5-xx\] '$ref': no cell '$cell' in the block design (stub)"
     }
     set info [dict get $cells $cell]
-    if {$info eq {}} { return }
+    set what [expr {$kind eq {pins} ? {pin} : {interface}}]
+    if {[dict get $info kind] eq "ip"} {
+      set ip [dict get $info ip]
+      if {![known $ip [expr {$kind eq {pins} ? {pin} : {intf}}] $pin]} {
+        variable catalog
+        error "ERROR: \[BD 5-106\] '$ref': $ip has no $what '$pin'\
+          ([dict get $catalog $ip source]; stub list vivado/stubs/ip_catalog.txt)"
+      }
+      return
+    }
     if {$pin ni [dict get $info $kind]} {
-      error "ERROR: '$ref': module-reference cell $cell has no [expr {$kind eq {pins} ? {pin} : {interface}}] '$pin' (has: [dict get $info $kind]) (stub)"
+      error "ERROR: '$ref': module-reference cell $cell has no $what '$pin' (has: [dict get $info $kind]) (stub)"
     }
   }
 
@@ -223,25 +380,6 @@ namespace eval efgcn_stub {
       "" ""] "\n"]
   }
 
-  proc fake_hier_xml {} {
-    variable hier_rows
-    set cols {Instance Module {Total LUTs} {Logic LUTs} LUTRAMs SRLs FFs RAMB36 RAMB18 URAM \
-              {DSP Blocks}}
-    set out [list {<?xml version="1.0" encoding="UTF-8"?>} \
-      {<RptDoc title="Utilization Design Information">} \
-      { <section title="Utilization by Hierarchy">} {  <table>} "   <tablerow>"]
-    foreach c $cols { lappend out "    <tableheader contents=\"$c\" halign=\"3\" width=\"-1\"/>" }
-    lappend out "   </tablerow>"
-    foreach r $hier_rows {
-      lappend out "   <tablerow>"
-      set vals [concat [list "[string repeat {  } [lindex $r 0]][lindex $r 1]"] [lrange $r 2 end]]
-      foreach v $vals { lappend out "    <tablecell contents=\"$v\" halign=\"1\" width=\"-1\"/>" }
-      lappend out "   </tablerow>"
-    }
-    lappend out {  </table>} { </section>} {</RptDoc>} ""
-    return [join $out "\n"]
-  }
-
   proc fake_timing_summary {cmdline} {
     set wns [wns]; set whs [whs]
     set tns [expr {$wns < 0 ? $wns * 37 : 0.0}]
@@ -260,10 +398,31 @@ namespace eval efgcn_stub {
       "  Enable Multi Corner Analysis               :  Yes" "" \
       $bar "| Design Timing Summary" "| ---------------------" $bar "" $hdr $dash $row "" "" \
       $verdict "" "" $bar "| Clock Summary" "| -------------" $bar "" \
-      "Clock                       Waveform(ns)         Period(ns)      Frequency(MHz)" \
-      "-----                       ------------         ----------      --------------" \
-      "clk_pl_0                    {0.000 2.500}        5.000           199.998         " \
-      "" ""] "\n"]
+      "Clock                            Waveform(ns)         Period(ns)      Frequency(MHz)" \
+      "-----                            ------------         ----------      --------------" \
+      {*}[clock_rows] "" ""] "\n"]
+  }
+
+  # The Clock Summary rows of the design in memory: pl_clk0 as the PS IP creates it, the
+  # wizard's clk_out1 derived from it (indented, as Vivado lists generated clocks).
+  proc clock_rows {} {
+    variable cells
+    set rows {}
+    dict for {c info} $cells {
+      if {[dict get $info kind] ne "ip"} { continue }
+      switch -- [dict get $info ip] {
+        zynq_ultra_ps_e { set f [lindex [pl_clock $c 0] 0]; set name clk_pl_0; set ind "" }
+        clk_wiz { set f [lindex [mmcm $c] 0]; set name "clk_out1_efgcn_bd_${c}_0"; set ind "  " }
+        default { continue }
+      }
+      set per [expr {1000.0 / $f}]
+      lappend rows [format "%-33s%-21s%-16s%-16s" "$ind$name" \
+        "{0.000 [format %.3f [expr {$per / 2}]]}" [format %.3f $per] [format %.3f $f]]
+    }
+    if {$rows eq {}} {     ;# out-of-context runs: the generated clock on clk_i
+      set rows [list [format "%-33s%-21s%-16s%-16s" clk "{0.000 2.500}" 5.000 200.000]]
+    }
+    return $rows
   }
 }
 
@@ -289,18 +448,66 @@ proc get_board_parts {args} {
   if {[efgcn_stub::env EFGCN_STUB_NO_BOARD 0]} { return "" }
   return [lindex [efgcn_stub::positional $args {-of_objects -filter -regexp}] 0]
 }
-proc set_property {args} { efgcn_stub::record set_property {*}$args; return "" }
+proc set_property {args} {
+  efgcn_stub::record set_property {*}$args
+  set a [lsearch -all -inline -not -exact $args -quiet]
+  if {[lindex $a 0] eq "-dict"} {
+    set pairs [lindex $a 1]
+    set objs [lrange $a 2 end]
+  } else {
+    set pairs [lrange $a 0 1]
+    set objs [lrange $a 2 end]
+  }
+  if {[llength $pairs] % 2} { error "ERROR: set_property: odd name/value list '$pairs' (stub)" }
+  foreach obj [join $objs] {
+    set cell [efgcn_stub::cell_of $obj]
+    if {$cell eq "" || [dict get $efgcn_stub::cells $cell kind] ne "ip"} { continue }
+    foreach {k v} $pairs {
+      if {![string match CONFIG.* $k]} { continue }
+      efgcn_stub::check_config $cell $k
+      dict set efgcn_stub::cells $cell cfg $k $v
+    }
+  }
+  return ""
+}
 proc get_property {args} {
   efgcn_stub::record get_property {*}$args
   set pos [efgcn_stub::positional $args {-min -max}]
   lassign $pos name obj
-  switch -glob -- $name {
-    SLACK { return [expr {$obj eq "stub_hold_path" ? [efgcn_stub::whs] : [efgcn_stub::wns]}] }
-    CONFIG.PSU__CRL_APB__PL0_REF_CTRL__ACT_FREQMHZ {
-      return [efgcn_stub::env EFGCN_STUB_PL0_MHZ 199.998001]
-    }
-    default { return "" }
+  if {$name eq "SLACK"} {
+    return [expr {$obj eq "stub_hold_path" ? [efgcn_stub::whs] : [efgcn_stub::wns]}]
   }
+  # a pin's propagated clock frequency
+  if {$name eq "CONFIG.FREQ_HZ" && [llength [split $obj /]] == 2} {
+    lassign [split $obj /] c pin
+    set ip [expr {[efgcn_stub::cell_of $c] ne "" ? [dict get $efgcn_stub::cells $c ip] : ""}]
+    if {$ip eq "zynq_ultra_ps_e" && [regexp {^pl_clk([0-3])$} $pin -> n]} {
+      return [expr {round([lindex [efgcn_stub::pl_clock $c $n] 0] * 1e6)}]
+    }
+    if {$ip eq "clk_wiz" && $pin eq "clk_out1"} {
+      return [expr {round([lindex [efgcn_stub::mmcm $c] 0] * 1e6)}]
+    }
+    return ""
+  }
+  set cell [efgcn_stub::cell_of $obj]
+  if {$cell ne "" && [string match CONFIG.* $name]} {
+    efgcn_stub::check_config $cell $name
+    set ip [dict get $efgcn_stub::cells $cell ip]
+    if {$ip eq "zynq_ultra_ps_e" &&
+        [regexp {^CONFIG\.PSU__CRL_APB__PL([0-3])_REF_CTRL__(ACT_FREQMHZ|DIVISOR0|DIVISOR1)$} \
+           $name -> n what]} {
+      lassign [efgcn_stub::pl_clock $cell $n] act d0 d1
+      return [dict get [dict create ACT_FREQMHZ $act DIVISOR0 $d0 DIVISOR1 $d1] $what]
+    }
+    if {$ip eq "clk_wiz" &&
+        [regexp {^CONFIG\.MMCM_(CLKFBOUT_MULT_F|DIVCLK_DIVIDE|CLKOUT0_DIVIDE_F)$} $name -> what]} {
+      lassign [efgcn_stub::mmcm $cell] - m d o
+      return [dict get [dict create CLKFBOUT_MULT_F [format %.3f $m] DIVCLK_DIVIDE $d \
+                          CLKOUT0_DIVIDE_F [format %.3f $o]] $what]
+    }
+    return [efgcn_stub::cfg $cell [string range $name 7 end] ""]
+  }
+  return ""
 }
 
 foreach efgcn_cmd {read_verilog read_vhdl read_mem} {
@@ -349,9 +556,16 @@ proc create_bd_cell {args} {
       }
     }
     if {!$found} { error "ERROR: \[BD 41-1665\] module '$ref' not found in the project sources (stub)" }
-    dict set efgcn_stub::cells [lindex $args end] [efgcn_stub::module_ports $text $ref]
+    dict set efgcn_stub::cells [lindex $args end] \
+      [dict merge {kind module} [efgcn_stub::module_ports $text $ref]]
   } else {
-    dict set efgcn_stub::cells [lindex $args end] {}
+    set vlnv [efgcn_stub::option $args -vlnv]
+    set ip [efgcn_stub::ip_by_vlnv $vlnv]
+    if {$ip eq ""} {
+      error "ERROR: \[BD 5-390\] IP definition '$vlnv' not found in the IP catalog (stub list\
+        vivado/stubs/ip_catalog.txt)"
+    }
+    dict set efgcn_stub::cells [lindex $args end] [dict create kind ip ip $ip cfg {}]
   }
   return "/[lindex $args end]"
 }
@@ -385,8 +599,28 @@ foreach efgcn_cmd {get_bd_ports get_bd_nets} {
     return [efgcn_stub::positional $args {-of_objects -filter}]
   }]
 }
-foreach efgcn_cmd {apply_bd_automation connect_bd_net connect_bd_intf_net assign_bd_address
-                   validate_bd_design save_bd_design} {
+proc connect_bd_net {args} {
+  efgcn_stub::record connect_bd_net {*}$args
+  lappend efgcn_stub::nets [join [efgcn_stub::positional $args {-net}]]
+  return ""
+}
+# IP integrator's FREQ_HZ check: a clocking wizard told another input frequency than the
+# clock it is connected to (BD 41-238 in Vivado).
+proc validate_bd_design {args} {
+  efgcn_stub::record validate_bd_design {*}$args
+  dict for {c info} $efgcn_stub::cells {
+    if {[dict get $info kind] ne "ip" || [dict get $info ip] ne "clk_wiz"} { continue }
+    set fin [efgcn_stub::wiz_input_mhz $c]
+    set user [efgcn_stub::cfg $c PRIM_IN_FREQ ""]
+    if {$fin eq ""} { error "ERROR: \[BD 41-758\] /$c/clk_in1 is not connected to a clock (stub)" }
+    if {$user ne "" && abs($user - $fin) > 1e-6 * $fin} {
+      error "ERROR: \[BD 41-238\] FREQ_HZ of /$c/clk_in1 ([expr {round($user * 1e6)}])\
+        does not match its source ([expr {round($fin * 1e6)}]) (stub)"
+    }
+  }
+  return ""
+}
+foreach efgcn_cmd {apply_bd_automation connect_bd_intf_net assign_bd_address save_bd_design} {
   proc $efgcn_cmd {args} [string map [list CMD $efgcn_cmd] {
     efgcn_stub::record CMD {*}$args
     return ""
@@ -460,14 +694,37 @@ proc write_checkpoint {args} {
   efgcn_stub::write_text [lindex [efgcn_stub::positional $args {}] 0] "stub checkpoint\n"
   return ""
 }
+# The options of report_utilization and report_timing_summary in UG835 (2023.1 and 2025.1
+# list the same; 2024.1 between them): another option is an error, as in Vivado.
+namespace eval efgcn_stub {
+  variable report_options {
+    report_utilization {-file -append -pblocks -evaluate_pblock -exclude_child_pblocks
+      -exclude_non_assigned -cells -return_string -slr -packthru -name -no_primitives
+      -omit_locs -hierarchical -spreadsheet_file -spreadsheet_table -spreadsheet_depth
+      -hierarchical_depth -hierarchical_percentages -quiet -verbose}
+    report_timing_summary {-check_timing_verbose -delay_type -no_detailed_paths -setup -hold
+      -max_paths -nworst -unique_pins -path_type -input_pins -no_pr_attribute -slack_lesser_than
+      -report_unconstrained -significant_digits -no_header -file -append -name -return_string
+      -warn_on_violation -datasheet -cells -rpx -quiet -verbose}
+  }
+  proc check_options {cmd argl} {
+    variable report_options
+    foreach a $argl {
+      if {[string index $a 0] eq "-" && ![string is double -strict $a] &&
+          $a ni [dict get $report_options $cmd]} {
+        error "ERROR: \[Common 17-170\] Unknown option '$a', please type '$cmd -help' for\
+          usage info (stub: UG835 options)"
+      }
+    }
+  }
+}
 proc report_utilization {args} {
   efgcn_stub::record report_utilization {*}$args
+  efgcn_stub::check_options report_utilization $args
   set f [efgcn_stub::option $args -file]
   if {$f eq ""} { return "" }
   set cmdline "report_utilization [join $args { }]"
-  if {[efgcn_stub::option $args -format] eq "xml"} {
-    efgcn_stub::write_text $f [efgcn_stub::fake_hier_xml]
-  } elseif {"-hierarchical" in $args} {
+  if {"-hierarchical" in $args} {
     efgcn_stub::write_text $f [efgcn_stub::fake_hier_utilization $cmdline]
   } else {
     efgcn_stub::write_text $f [efgcn_stub::fake_utilization $cmdline]
@@ -476,6 +733,7 @@ proc report_utilization {args} {
 }
 proc report_timing_summary {args} {
   efgcn_stub::record report_timing_summary {*}$args
+  efgcn_stub::check_options report_timing_summary $args
   set f [efgcn_stub::option $args -file]
   if {$f ne ""} {
     efgcn_stub::write_text $f [efgcn_stub::fake_timing_summary \
@@ -505,3 +763,5 @@ proc write_hw_platform {args} {
   return ""
 }
 unset efgcn_cmd
+efgcn_stub::load_catalog [efgcn_stub::env EFGCN_STUB_CATALOG \
+                            [file join $efgcn_stub::here ip_catalog.txt]]
