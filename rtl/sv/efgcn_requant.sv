@@ -5,8 +5,12 @@
 //   q = clamp(((acc * MULT + 2^(SHIFT-1)) >>> SHIFT) + ZP, 0, 2^BITS - 1)
 //
 // with >>> the arithmetic (floor) shift and a saturating clamp (no mod-2^b wrap, unlike the
-// authors' design). Every intermediate is kept at its exact width (ACC_W + 32 bits for the
-// product), so the result is bit-exact for any accumulator value, not only for bounded ones.
+// authors' design). Every intermediate is kept at its exact width, so the result is
+// bit-exact for any accumulator value, not only for bounded ones: the product needs
+// ACC_W + 31 bits (M < 2^31), and the rounding is done without a carry out of that width,
+//   (p + 2^(S-1)) >>> S = (h >>> 1) + h[0],  h = p >>> (S-1),
+// so ACC_W = 33 stays within 64 bits (Verilator then simulates it in native words, not in
+// multi-word arithmetic: the whole core ran ~2x faster).
 //
 // Pipeline: two register stages, both enabled by en_i (a clock enable, for stall-able
 // callers): stage 1 = the product acc_i * MULT, stage 2 = rounding, shift, zero point and
@@ -29,12 +33,12 @@ module efgcn_requant #(
   output logic         [BITS-1:0]      q_o
 );
 
-  localparam int PW = ACC_W + 32;        // exact product width: signed ACC_W x unsigned 31
-  localparam int SW = PW + 1;            // product + rounding constant
+  // exact product width: |acc * M| <= 2^(ACC_W-1) * (2^31 - 1) < 2^(ACC_W+30)
+  localparam int PW = ACC_W + 31;
   localparam logic signed [31:0] MULT_S = 32'(MULT);
-  localparam logic signed [SW-1:0] RND = SW'(1) <<< (SHIFT - 1);
-  localparam logic signed [SW-1:0] ZP_S = SW'(ZP);
-  localparam logic signed [SW-1:0] QMAX = (SW'(1) <<< BITS) - SW'(1);
+  // |h >>> 1| + 1 + ZP < 2^(PW-1) (PW >= 33, ZP < 2^16): no intermediate overflows PW bits
+  localparam logic signed [PW-1:0] ZP_S = PW'(ZP);
+  localparam logic signed [PW-1:0] QMAX = (PW'(1) <<< BITS) - PW'(1);
 
   initial begin
     if (ACC_W < 2 || ACC_W > 96)
@@ -50,13 +54,13 @@ module efgcn_requant #(
   end
 
   logic signed [PW-1:0] prod_q;
-  logic signed [SW-1:0] rounded, shifted, biased;
+  logic signed [PW-1:0] half, rounded, biased;
   logic        [BITS-1:0] q_d, q_q;
 
   always_comb begin
-    rounded = SW'(prod_q) + RND;          // sign-extending: prod_q is signed
-    shifted = rounded >>> SHIFT;
-    biased  = shifted + ZP_S;
+    half    = prod_q >>> (SHIFT - 1);     // floor(p / 2^(S-1)); S-1 >= PW gives the sign
+    rounded = (half >>> 1) + $signed(PW'(half[0]));  // floor(p / 2^S) + bit S-1 of p
+    biased  = rounded + ZP_S;
     if (biased < 0)          q_d = '0;
     else if (biased > QMAX)  q_d = '1;
     else                     q_d = biased[BITS-1:0];
