@@ -67,6 +67,10 @@ class RegsTB(TB):
         self.n_reg_reads = 0
         self.cycle = 0
         self.monitor = None
+        # a request waits at most for the response ahead of it, which the tests hold for a
+        # pause run (<= 8 cycles) or a few pin-level cycles: far below the whole map's reads
+        for ch in ("aw", "w", "ar"):
+            self.watch(ch, f"s_axil_{ch}valid", f"s_axil_{ch}ready", 4 * N_WORDS)
 
     async def reset(self, cycles: int = 4) -> None:
         await super().reset(cycles)
@@ -125,9 +129,15 @@ def pauses(kind: str, rng: random.Random):
     return (rng.random() < 0.45 for _ in itertools.count())
 
 
-async def new_master_tb(dut, aw="none", w="none", b="none", ar="none", r="none"):
+# cycles of one AXI-Lite access through the master: two beats, each behind a pause run of
+# up to 8 cycles ("long"), and the response
+TXN_CYCLES = 2 * 8 + 4
+
+
+async def new_master_tb(dut, aw="none", w="none", b="none", ar="none", r="none", *, txns: int):
     from cocotbext.axi import AxiLiteBus, AxiLiteMaster
     tb = RegsTB(dut)
+    tb.bound(txns * TXN_CYCLES, f"{txns} AXI-Lite accesses")
     tb.master = AxiLiteMaster(AxiLiteBus.from_prefix(dut, "s_axil"), dut.clk_i, dut.rst_i)
     wr, rd = tb.master.write_if, tb.master.read_if
     for chan, kind in ((wr.aw_channel, aw), (wr.w_channel, w), (wr.b_channel, b),
@@ -164,7 +174,7 @@ def test_the_map_has_every_kind_of_word():
 async def regs_id_and_reset_values(dut):
     """Every mapped word reads its reset value (word 0 the ID) with OKAY; every unmapped one
     answers SLVERR with 0, without a register read."""
-    tb = await new_master_tb(dut)
+    tb = await new_master_tb(dut, txns=N_WORDS)
     for word in range(N_WORDS):
         if word in READABLE:
             got = await read_word(tb, word)
@@ -179,7 +189,8 @@ async def regs_id_and_reset_values(dut):
 async def regs_write_read_back(dut, aw, w, b):
     """Write every word once with random data: writable words answer OKAY and are written,
     read-only and unmapped ones answer SLVERR and are not; read all back."""
-    tb = await new_master_tb(dut, aw=aw, w=w, b=b, ar="random", r="cycle")
+    tb = await new_master_tb(dut, aw=aw, w=w, b=b, ar="random", r="cycle",
+                             txns=N_WORDS + len(READABLE))
     sent = []
     for word in tb.rng.sample(range(N_WORDS), N_WORDS):
         data = tb.rng.getrandbits(32)
@@ -199,7 +210,7 @@ async def regs_write_read_back(dut, aw, w, b):
 async def regs_no_aliasing_above_the_map(dut):
     """ADDR_W > 8: every address above the 64-word map answers SLVERR (read 0, write
     ignored), also where its low bits name a mapped, writable word."""
-    tb = await new_master_tb(dut)
+    tb = await new_master_tb(dut, txns=3 * len(WRITABLE) + 14)
     if tb.addr_w <= 8:
         return
     for word in [0, *WRITABLE, *tb.rng.sample(READABLE, 4), UNMAPPED[0]]:
@@ -219,7 +230,8 @@ async def regs_concurrent_traffic(dut, stall):
     """Many reads and writes in flight at once with stalls everywhere: the register port
     sees each write once, in order; each R beat has the word as it was at its register read."""
     tb = await new_master_tb(dut, aw=stall, w="random" if stall != "none" else "none",
-                             b=stall, ar=stall, r="random" if stall != "none" else "none")
+                             b=stall, ar=stall, r="random" if stall != "none" else "none",
+                             txns=120)
     # hot words, so reads and writes collide: writable ones, a read-only one, unmapped ones
     words = [*WRITABLE, *WRITABLE, RO[0], RO[-1], UNMAPPED[0], UNMAPPED[-1]]
     writes, reads = [], []
@@ -254,7 +266,7 @@ async def regs_concurrent_traffic(dut, stall):
 @cocotb.test
 async def regs_byte_strobes(dut):
     """Partial writes: the strobed bytes land, the others are written as zero."""
-    tb = await new_master_tb(dut)
+    tb = await new_master_tb(dut, txns=20)
     w = WR_A
     for byte in range(4):
         for length in range(1, 5 - byte):
@@ -287,8 +299,10 @@ class Pins:
                           "rresp", "rdata")}
 
 
-async def new_pin_tb(dut) -> tuple[RegsTB, Pins]:
+async def new_pin_tb(dut, cycles: int) -> tuple[RegsTB, Pins]:
+    """cycles: the pin-level cycles the test steps (its deadline)."""
     tb = RegsTB(dut)
+    tb.bound(cycles, f"{cycles} pin-level cycles")
     tb.idle_inputs()
     await tb.reset()
     tb.start_monitor()
@@ -299,7 +313,7 @@ async def new_pin_tb(dut) -> tuple[RegsTB, Pins]:
 async def pins_w_before_aw_and_held_b(dut):
     """W long before AW; B held by bready low while a second write waits in the holding
     registers: exactly one register write per AXI write, the second only after B is taken."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 40)      # the cycles stepped below
     o = await p.cycle(wvalid=1, wdata=0x1111_2222, wstrb=0xF)
     assert o["wready"] == 1
     o = await p.cycle(wvalid=0)                     # W taken; AW not yet
@@ -339,7 +353,7 @@ async def pins_w_before_aw_and_held_b(dut):
 @cocotb.test
 async def pins_aw_before_w_and_zero_strobe(dut):
     """AW long before W; a write with wstrb = 0 is answered OKAY and writes nothing."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 30)      # the cycles stepped below
     await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), bready=1)
     o = await p.cycle(awvalid=0)
     assert o["awready"] == 0 and o["wready"] == 1
@@ -367,7 +381,7 @@ async def pins_aw_before_w_and_zero_strobe(dut):
 async def pins_held_r_and_second_read(dut):
     """R held by rready low: rvalid and rdata stay; a second AR waits in the holding register
     and is issued only once R is taken; one register read per AR."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 35)      # the cycles stepped below
     await p.cycle(arvalid=1, araddr=tb.addr(0))
     await p.cycle(arvalid=0)
     for _ in range(4):
@@ -399,7 +413,7 @@ async def pins_held_r_and_second_read(dut):
 async def pins_reset_with_everything_pending(dut):
     """Reset while AW, W, B, AR and R are all occupied: afterwards all idle, ready again,
     and no access from before the reset is issued."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 35)      # the cycles stepped below
     await p.cycle(awvalid=1, awaddr=tb.addr(WR_A), wvalid=1, wdata=1, wstrb=0xF,
                   arvalid=1, araddr=tb.addr(RO[1]))
     for _ in range(5):                              # B and R come up and are held
@@ -433,7 +447,7 @@ async def pins_reset_with_everything_pending(dut):
 async def pins_throughput(dut):
     """With valid and ready always high: a write every 2 cycles, a read every 3, and a
     write plus a read every 3 when both stream (round robin, neither starves)."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 6 * (3 * 24 + 8))   # 2 x 3 streams of n = 24, <= 3 cycles each
 
     async def stream(n: int, write: bool, read: bool, aw: int, ar: int) -> int:
         done_w = done_r = 0
@@ -473,7 +487,7 @@ async def pins_slverr_held_and_not_sticky(dut):
     """An unmapped read answers SLVERR with rdata 0, held stable under rready low, and never
     pulses reg_rd; a write of a read-only word answers SLVERR (also with wstrb = 0) and
     never pulses reg_wr; the next mapped accesses answer OKAY again."""
-    tb, p = await new_pin_tb(dut)
+    tb, p = await new_pin_tb(dut, 50)      # the cycles stepped below
     await p.cycle(arvalid=1, araddr=tb.addr(UNMAPPED[0]))
     await p.cycle(arvalid=0)
     for _ in range(4):
@@ -544,3 +558,13 @@ def sim_args(config: str | None = None) -> dict:
 def test_efgcn_axil_regs(sim, config):
     from efgcn_tb.runner import run
     run("efgcn_axil_regs", test_module="test_efgcn_axil_regs", sim=sim, **sim_args(config))
+
+
+@pytest.mark.icarus
+def test_efgcn_axil_regs_stuck_aw():
+    """s_axil_awready held at 0: the watchdog names the AW handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "aw", "s_axil_awready", wall_s=10, module="efgcn_axil_regs",
+                 test_module="test_efgcn_axil_regs", sim="icarus", testcase="regs_byte_strobes",
+                 build_dir=SIM_BUILD / "efgcn_axil_regs" / "icarus" / "stuck", **sim_args("a8"))

@@ -35,6 +35,12 @@ class FifoTB(TB):
         dut.s_valid_i.value = 0
         dut.s_data_i.value = 0
         dut.m_ready_i.value = 0
+        # a full FIFO refuses while its sink stalls: at most DEPTH + the tests' 16 held cycles
+        self.watch("s", "s_valid_i", "s_ready_o", 4 * (self.depth + 16))
+        self.watch("m", "m_valid_o", "m_ready_i", 4 * (self.depth + 16))
+
+    def drain_cycles(self) -> int:
+        return 4 * self.depth + 11
 
     def word(self) -> int:
         """A fresh random word; the low bits count up so a lost/duplicated word is obvious."""
@@ -102,6 +108,7 @@ async def fifo_random_traffic(dut, src: str, sink: str):
     tb = FifoTB(dut)
     await tb.reset()
     n_words = max(500, 16 * tb.depth)
+    tb.bound(4 * n_words + tb.drain_cycles(), f"{n_words} words at 1/4 rate or more")
     src_pause, sink_pause = pauses(src, tb.rng), pauses(sink, tb.rng)
     sent, pending = 0, None
     while sent < n_words:
@@ -118,6 +125,7 @@ async def fifo_random_traffic(dut, src: str, sink: str):
 async def fifo_fill_to_full(dut):
     """Sink stalled: exactly DEPTH words are taken, s_ready_o stays low at full, none is lost."""
     tb = FifoTB(dut)
+    tb.bound(tb.depth + 12 + tb.drain_cycles(), "fill, hold, drain")
     await tb.reset()
     accepted = 0
     for _ in range(tb.depth + 8):
@@ -134,6 +142,7 @@ async def fifo_fill_to_full(dut):
 async def fifo_push_pop_at_full(dut):
     """At full, push+pop together: the pop happens, the push waits one cycle, order kept."""
     tb = FifoTB(dut)
+    tb.bound(4 * tb.depth + 2 + tb.drain_cycles(), "fill, stream at full, drain")
     await tb.reset()
     while len(tb.model) < tb.depth:
         await tb.step(tb.word(), False)
@@ -152,6 +161,7 @@ async def fifo_push_pop_at_full(dut):
 async def fifo_push_pop_at_empty(dut):
     """Empty FIFO, push+pop together: no pop from empty; then full-rate streaming."""
     tb = FifoTB(dut)
+    tb.bound(5 * tb.depth + 17 + tb.drain_cycles(), "stream from empty, drain")
     await tb.reset()
     pushed, popped = await tb.step(tb.word(), True)
     assert pushed and not popped, "at empty: expected the push only"
@@ -171,6 +181,7 @@ async def fifo_push_pop_at_empty(dut):
 async def fifo_reset_with_data(dut):
     """Reset while holding data (and offering more): afterwards empty, no stale word comes out."""
     tb = FifoTB(dut)
+    tb.bound(3 * tb.depth + 12 + tb.drain_cycles(), "fill, reset, refill, drain")
     await tb.reset()
     for _ in range(tb.depth // 2 + 1):
         await tb.step(tb.word(), False)
@@ -189,6 +200,35 @@ async def fifo_reset_with_data(dut):
     tb.log.info("reset dropped %d words", dropped)
     for _ in range(2 * tb.depth):  # fresh traffic: only new words may appear
         await tb.step(tb.word(), tb.rng.random() < 0.5)
+    await tb.finish()
+
+
+@cocotb.test
+async def fifo_event_driven(dut):
+    """An event-driven producer (waits for s_ready_o, as the design's producers do) and
+    consumer: every word out once, in order (the stuck-handshake run's test)."""
+    from efgcn_tb.channels import sink, wait_value
+    tb = FifoTB(dut)
+    n = 4 * tb.depth
+    tb.bound(2 * n + 8, f"{n} words at full rate")
+    await tb.reset()
+
+    def beat():
+        tb.sb.got(int(dut.m_data_o.value))
+        tb.model.popleft()
+    snk = cocotb.start_soon(sink(tb.clk, dut.m_valid_o, dut.m_ready_i, beat))
+    for _ in range(n):
+        await FallingEdge(tb.clk)
+        w = tb.word()
+        dut.s_valid_i.value, dut.s_data_i.value = 1, w
+        await wait_value(dut.s_ready_o, 1)
+        tb.sb.expect(w)
+        tb.model.append(w)
+        await FallingEdge(tb.clk)
+        dut.s_valid_i.value = 0
+    while tb.model:
+        await FallingEdge(tb.clk)
+    snk.cancel()
     await tb.finish()
 
 
@@ -219,3 +259,13 @@ def sim_args(config: str | None = None) -> dict:
 def test_efgcn_fifo(sim, config):
     from efgcn_tb.runner import run
     run("efgcn_fifo", test_module="test_efgcn_fifo", sim=sim, **sim_args(config))
+
+
+@pytest.mark.icarus
+def test_efgcn_fifo_stuck_input():
+    """s_ready_o held at 0: the watchdog names the input handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "s", "s_ready_o", wall_s=10, module="efgcn_fifo",
+                 test_module="test_efgcn_fifo", sim="icarus", testcase="fifo_event_driven",
+                 build_dir=SIM_BUILD / "efgcn_fifo" / "icarus" / "stuck", **sim_args("w8d2"))

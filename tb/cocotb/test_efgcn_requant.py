@@ -83,6 +83,10 @@ async def requant_values(dut):
     dut.acc_i.value = 0
     await FallingEdge(dut.clk_i)         # past time 0: a failed range check has ended the run
     vals = stimulus(rng, acc_w, mult, shift, zp, bits)
+    # no handshake to watch (a datapath); the run's length: one value per enabled cycle
+    from efgcn_tb.watchdog import Watchdog
+    Watchdog(dut.clk_i, CLK_PERIOD_NS, dut._log).bound(len(vals) * 5 // 4 + 4,
+                                                       f"{len(vals)} values, en 80 %")
     stage1 = q_model = None              # the model of the two enabled register stages
     checked = golden_checked = 0
     i = 0

@@ -72,6 +72,10 @@ class PoolTB(TB):
                   "s_close_first_i", "ch_done_i", "c_rd_i", "c_addr_i", "s_open_i",
                   "s_open_first_i", "s_rows_i"):
             getattr(dut, n).value = 0
+        # a record takes 3 cycles; a group's last close waits for the consumer of the output
+        self.watch("s", "s_valid_i", "s_ready_o", 4 * 3)
+        self.watch("s_close", "s_close_valid_i", "s_close_ready_o",
+                   lambda: 4 * (self.consumer_delay + 2 * self.go ** 2 + 8))
 
     def chans(self, kinds: list[str], seg_every_groups: int = 0, **kw):
         """Input channels (index 0, 1, ...; a new segment every n groups)."""
@@ -129,6 +133,11 @@ class PoolTB(TB):
             if self.progress:                  # closed: the conv is idle until its next sweep
                 d.s_open_i.value = d.s_open_first_i.value = d.s_rows_i.value = 0
 
+    def cycles_for(self, chans) -> int:
+        """What drive() should take: 4 cycles a record (stretched by the gaps), 4 a close."""
+        recs = sum(len(ch.records()) for ch in chans)
+        return int(recs * 4 / (1 - self.gap)) + 4 * len(chans)
+
     async def _handshake(self, ready):
         """Hold the beat until `ready` (sampled settled); return on the falling edge after
         the handshake edge."""
@@ -176,6 +185,8 @@ class PoolTB(TB):
         await wait_value(self.dut.init_o, 0)
         await FallingEdge(self.clk)
         exp = self.expected(chans)
+        self.bound(self.cycles_for(chans) + len(exp) * (self.consumer_delay + 2 * self.go ** 2),
+                   f"{len(chans)} input channels, {len(exp)} output channels")
         con = cocotb.start_soon(self.consume(exp))
         await self.drive(chans, first_flags)
         limit = len(exp) * (self.consumer_delay + 4 * self.go ** 2 + 100) + 10000
@@ -262,6 +273,7 @@ async def pool_align_error(dut):
     tb = PoolTB(dut)
     chans = tb.chans(["random"] * (2 * tb.f), density=0.2)
     flags = [n == 0 or (tb.f > 1 and n == 1) for n in range(len(chans))]
+    tb.bound(tb.cycles_for(chans) + 2 * tb.go ** 2 * len(chans) + 40, "align error run")
     await tb.reset()
     await wait_value(dut.init_o, 0)
     await FallingEdge(tb.clk)
@@ -301,3 +313,14 @@ def sim_args(config: str | None = None) -> dict:
 def test_u_sync_pool(sim, spec):
     from efgcn_tb.runner import run
     run("u_sync_pool", test_module="test_u_sync_pool", sim=sim, **sim_args(spec))
+
+
+@pytest.mark.icarus
+def test_u_sync_pool_stuck_close():
+    """s_close_ready_o held at 0: the watchdog names the close handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    args = sim_args("tiny-32:pool2")
+    expect_stall(run, "s_close", "s_close_ready_o", wall_s=10, module="u_sync_pool",
+                 test_module="test_u_sync_pool", sim="icarus", testcase="pool_align_error",
+                 build_dir=SIM_BUILD / "u_sync_pool" / "icarus" / "stuck", **args)

@@ -1,10 +1,13 @@
-"""The TB base idiom: a 5 ns clock on `clk_i` and a synchronous, active-high reset on `rst_i`."""
+"""The TB base idiom: a 5 ns clock on `clk_i`, a synchronous, active-high reset on `rst_i`,
+and a watchdog (efgcn_tb.watchdog): `tb.watch()` a handshake, `tb.bound()` the test."""
 from __future__ import annotations
 
 import logging
 
 from cocotb.clock import Clock
 from cocotb.triggers import ClockCycles, FallingEdge
+
+from efgcn_tb.watchdog import Watchdog, apply_stuck
 
 CLK_PERIOD_NS = 5  # 200 MHz, the design's target clock
 
@@ -22,6 +25,26 @@ class TB:
         self.rst.value = 1  # hold reset from time 0 so no register starts uncontrolled
         self.clock = Clock(self.clk, period_ns, unit="ns")
         self.clock.start()
+        self.wd = Watchdog(self.clk, period_ns, self.log, extra=self._scoreboard_progress)
+        self.stuck = apply_stuck(dut)       # EFGCN_TB_STUCK: a port held at 0 on purpose
+
+    def watch(self, name: str, valid: str, ready: str, limit) -> None:
+        """Fail the test when DUT signal `valid` is high without `ready` for > limit cycles."""
+        self.wd.watch(name, getattr(self.dut, valid), getattr(self.dut, ready), limit)
+
+    def bound(self, expected: int, what: str) -> int:
+        """The test's deadline from its stimulus: expected cycles x MARGIN + SLACK from now."""
+        return self.wd.bound(expected, what)
+
+    def beats(self, name: str, expected: int):
+        return self.wd.beats(name, expected)
+
+    def _scoreboard_progress(self):
+        from efgcn_tb.scoreboard import Scoreboard
+        for sb in vars(self).values():
+            if isinstance(sb, Scoreboard) and sb.expected:
+                yield (f"{sb.name}: {sb.compared} matched, {len(sb.expected)} expected "
+                       f"not received")
 
     async def reset(self, cycles: int = 4) -> None:
         """Assert rst_i now for `cycles` rising edges; release it on a falling edge.
