@@ -11,6 +11,7 @@ import importlib.util
 import os
 import re
 from pathlib import Path
+from xml.etree import ElementTree
 
 from cocotb_tools.check_results import get_results
 from cocotb_tools.runner import get_runner
@@ -35,6 +36,27 @@ BUILD_ARGS = {
 
 class SimFailure(AssertionError):
     """A cocotb run that failed, crashed or ran no test."""
+
+
+def check_results(results: Path, what: str, seed=None) -> int:
+    """The number of cocotb tests in a results file; SimFailure when the file is missing,
+    no test ran, every test was skipped (cocotb_tools' get_results counts a skipped test as
+    a test: a run that skipped everything would pass) or a test failed."""
+    try:
+        n_tests, n_failed = get_results(results)
+    except RuntimeError as e:
+        raise SimFailure(f"{what}: {e}") from None
+    if n_tests == 0:
+        raise SimFailure(f"{what}: no cocotb test ran ({results})")
+    root = ElementTree.parse(results).getroot()
+    if sum(len(tc.findall("skipped")) for tc in root.iter("testcase")) >= n_tests:
+        # e.g. every selected test has a skip= condition that held (an unset variable)
+        raise SimFailure(f"{what}: every cocotb test was skipped ({n_tests} selected, none "
+                         f"ran; {results})")
+    if n_failed:
+        raise SimFailure(f"{what}: {n_failed} of {n_tests} cocotb tests failed "
+                         f"(seed {seed}, {results})")
+    return n_tests
 
 
 def setup_verilator() -> Path:
@@ -144,15 +166,7 @@ def run(module: str, sources: list, test_module: str, sim: str = "verilator",
     except RuntimeError as e:  # a failed build command
         raise SimFailure(f"{module} on {sim}: {e} ({build_dir})") from None
 
-    try:
-        n_tests, n_failed = get_results(results)
-    except RuntimeError as e:
-        raise SimFailure(f"{module} on {sim}: {e}") from None
-    if n_tests == 0:
-        raise SimFailure(f"{module} on {sim}: no cocotb test ran ({results})")
-    if n_failed:
-        raise SimFailure(f"{module} on {sim}: {n_failed} of {n_tests} cocotb tests failed "
-                         f"(seed {seed}, {results})")
+    n_tests = check_results(results, f"{module} on {sim}", seed)
     if exit_code:
         raise SimFailure(f"{module} on {sim}: simulator exited with {exit_code} ({build_dir})")
     print(f"PASS {module} on {sim} [{build_dir.name}]: {n_tests} cocotb tests ({results})")
