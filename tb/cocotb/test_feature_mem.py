@@ -73,6 +73,18 @@ class FmTB(TB):
         self.read_gap = 0.0
         self.write_gap = 0.0
         self.p_words: dict[int, int] = {}     # words of block P's channel (clean after init)
+        # a close waits for the consumer's sweep of the channel before (gaps, rows written
+        # slowly in fm_early: 3 cycles a cell) and the clear of the oldest block
+        self.watch("close", "close_valid_i", "close_ready_o",
+                   lambda: 4 * (self.sweep_cycles() + 3 * self.depth + 8))
+
+    def sweep_cycles(self) -> int:
+        return int(self.depth / (1 - self.read_gap)) + 8
+
+    def channel_cycles(self, words) -> int:
+        """One channel through the memory: its writes (with RMW reads and gaps), the
+        consumer's sweep, the clear."""
+        return int(1.5 * len(words) / (1 - self.write_gap)) + self.sweep_cycles() + self.depth
 
     # ---- stimulus ------------------------------------------------------------------------
     def words(self, kind: str, seg: int, index: int) -> dict[int, int]:
@@ -205,6 +217,7 @@ async def _run_chain(tb: FmTB, chans, polite: bool = True) -> list[int]:
     """Producer writes channel n while the consumer reads n-1 and n-2; returns the wait
     cycles of every close."""
     waits: list[int] = []
+    tb.bound(sum(tb.channel_cycles(w) for w, _ in chans), f"a chain of {len(chans)} channels")
 
     async def producer():
         for words, first in chans:
@@ -230,6 +243,7 @@ async def fm_init(dut):
     every word of every block reads zero (through C and P, rotating through all three
     blocks); an access during init sets the sticky init_err_o."""
     tb = FmTB(dut)
+    tb.bound(2 * tb.depth + 3 * tb.channel_cycles({}) + 10, "init, 3 empty channels, init")
     tb.rst.value = 1
     await tb.cycles(3)
     await FallingEdge(tb.clk)
@@ -294,6 +308,7 @@ async def fm_overrun(dut):
     assert int(dut.overrun_o.value) == 1
     tb.sb.finish()
     # clear timing: done -> close_ready_o after exactly DEPTH cycles
+    tb.bound(tb.channel_cycles({}) + tb.depth, "an empty channel and the clear")
     await tb.close(False)
     await tb.consume({}, chans[-1][0])
     k = 0
@@ -317,6 +332,7 @@ async def fm_clean_clear(dut):
     seq = [(full, True), ({}, False), ({}, False), ({}, False), (tb.words("random", 0, 4), False),
            ({}, False), ({}, True), ({}, False)]
     want = [0, tb.depth, 0, 0, 0, tb.depth, 0, 0]   # P = the channel before: written or not
+    tb.bound(sum(tb.channel_cycles(w) for w, _ in seq), f"{len(seq)} channels")
     got = []
     prev = None
     for words, first in seq:
@@ -349,6 +365,8 @@ async def fm_early(dut, polite):
     g = tb.g
     await tb.start()
     chans = _chain(tb, ["random", "full", "sparse", "random", "border", "random"], 4)
+    tb.bound(sum(tb.channel_cycles(w) + 3 * tb.depth for w, _ in chans),   # slow rows
+             f"{len(chans)} channels, rows written slowly")
     waits: list[int] = []
     stats = {"early": 0, "late": 0}
 
@@ -429,6 +447,7 @@ async def fm_early(dut, polite):
 async def fm_style(dut):
     """The block RAMs elaborated with the style efgcn.config.feature_mem() chose."""
     tb = FmTB(dut)
+    tb.bound(0, "elaboration only")
     want = tb.fm["style"]
     for i in range(3):
         ram = dut.g_blk[i].u_ram
@@ -471,3 +490,13 @@ def sim_args(config: str | None = None) -> dict:
 def test_feature_mem(sim, spec):
     from efgcn_tb.runner import run
     run("feature_mem", test_module="test_feature_mem", sim=sim, **sim_args(spec))
+
+
+@pytest.mark.icarus
+def test_feature_mem_stuck_close():
+    """close_ready_o held at 0: the watchdog names the close handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "close", "close_ready_o", wall_s=10, module="feature_mem",
+                 test_module="test_feature_mem", sim="icarus", testcase="fm_overrun",
+                 build_dir=SIM_BUILD / "feature_mem" / "icarus" / "stuck", **sim_args("tiny-32:2"))

@@ -78,8 +78,16 @@ class SerTB(TB):
         dut.m_axis_tready.value = 0
         self.sink = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis"), dut.clk_i, dut.rst_i)
         self.beat_cycles: list[list[int]] = []
+        # a close waits for the burst before it to drain (sink stalls up to 80 %) and the
+        # memory's clear
+        self.watch("close", "close_valid_i", "close_ready_o", lambda: 4 * self.grid_cycles())
+
+    def grid_cycles(self) -> int:
+        """One grid: 16 cell writes, 2*dim beats at >= 1/5 rate, the clear, slack."""
+        return 16 + 5 * 2 * self.dim + 16 + 8
 
     async def start(self):
+        self.bound(self.grid_cycles(), "reset and one grid")
         await self.reset()
         await wait_value(self.dut.init_o, 0)
         await FallingEdge(self.clk)
@@ -110,6 +118,7 @@ class SerTB(TB):
                 await RisingEdge(d.m_axis_tvalid)
 
     async def send(self, kinds: list[str], polite: bool = True) -> None:
+        self.bound(len(kinds) * self.grid_cycles(), f"{len(kinds)} grids")
         for n, kind in enumerate(kinds):
             words, beats = grid_stimulus(self.cfg, self.zp5, self.rng, kind, k=n)
             self.sb.expect(beats)
@@ -216,3 +225,13 @@ def sim_args(config: str | None = None) -> dict:
 def test_out_serialise(sim, config):
     from efgcn_tb.runner import run
     run("out_serialise", test_module="test_out_serialise", sim=sim, **sim_args(config))
+
+
+@pytest.mark.icarus
+def test_out_serialise_stuck_close():
+    """close_ready_o held at 0: the watchdog names the close handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "close", "close_ready_o", wall_s=10, module="out_serialise",
+                 test_module="test_out_serialise", sim="icarus", testcase="ser_overrun",
+                 build_dir=SIM_BUILD / "out_serialise" / "icarus" / "stuck", **sim_args("tiny-64"))

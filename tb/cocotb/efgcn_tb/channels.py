@@ -246,9 +246,12 @@ async def wait_value(sig, value: int = 1) -> None:
     (seen: close_ready glitching high when ch_valid falls and the clear starts). Callers
     must await a clock edge before driving anything."""
     from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge, current_gpi_trigger
-    while True:
-        if not isinstance(current_gpi_trigger(), ReadOnly):
-            await ReadOnly()
-        if int(sig.value) == value:
-            return
-        await (RisingEdge(sig) if value else FallingEdge(sig))
+
+    from efgcn_tb.watchdog import awaiting
+    with awaiting(f"{sig._name} = {value}"):      # named if the test's bound passes
+        while True:
+            if not isinstance(current_gpi_trigger(), ReadOnly):
+                await ReadOnly()
+            if int(sig.value) == value:
+                return
+            await (RisingEdge(sig) if value else FallingEdge(sig))

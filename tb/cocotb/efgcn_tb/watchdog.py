@@ -24,6 +24,7 @@ from cocotb.utils import get_sim_time
 MARGIN = 4          # a deadline is this many times the expected cycles ...
 SLACK = 2000        # ... plus reset, settling and start-up (cycles; does not scale)
 STUCK_ENV = "EFGCN_TB_STUCK"
+_current: "Watchdog | None" = None   # the running test's (helpers note their waits in it)
 
 
 class Stall(AssertionError):
@@ -52,6 +53,9 @@ class Watchdog:
         self.limits: dict[str, object] = {}
         self._deadline = None
         self._bound_text = ""
+        self.tb_waits: dict[str, int] = {}  # what the TB's helpers wait for -> since cycle
+        global _current
+        _current = self
 
     def cycle(self) -> int:
         return int(get_sim_time("ns") // self.period)
@@ -111,9 +115,27 @@ class Watchdog:
     def _pending(self, skip: str = "") -> str:
         lines = [f"handshake {n!r} waiting since cycle {c}" for n, c in self.waiting.items()
                  if n != skip]
+        lines += [f"TB waiting for {w} since cycle {c}" for w, c in self.tb_waits.items()]
         lines += [f"{b.name}: {b.got} of {b.expected} beats" for b in self.counts if b.short()]
         lines += list(self.extra())
         return "".join(f"; {s}" for s in lines)
+
+
+class awaiting:
+    """`with awaiting("close_ready_o = 1"):` around a helper's wait: a passed deadline names it."""
+
+    def __init__(self, what: str):
+        self.what, self.wd = what, _current
+
+    def __enter__(self):
+        if self.wd is not None:
+            self.wd.tb_waits.setdefault(self.what, self.wd.cycle())
+        return self
+
+    def __exit__(self, *exc):
+        if self.wd is not None:
+            self.wd.tb_waits.pop(self.what, None)
+        return False
 
 
 def _bit(sig) -> int:
@@ -158,7 +180,8 @@ def expect_stall(run, handshake: str | None, port: str, wall_s: float, **run_kwa
     case, fail = failed[0]
     msg = fail.get("message", "")
     if handshake is None:
-        assert re.search(r"watchdog: test bound passed at cycle \d+ .*of \d+ beats", msg), \
+        assert re.search(r"watchdog: test bound passed at cycle \d+ .*(of \d+ beats|expected "
+                         r"not received|TB waiting for)", msg), \
             f"not the watchdog's bound: {msg[:300]}"
     else:
         m = re.search(r"watchdog: handshake '([^']+)' stalled at cycle \d+", msg)
