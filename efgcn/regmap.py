@@ -135,6 +135,12 @@ def counter_index(name: str) -> int:
     return COUNTERS.index(name)
 
 
+def config_word(cfg) -> int:
+    """The CONFIG register a core built for configuration `cfg` reads
+    ({BETA_W[3:0], II[7:0], DIM5[11:0], 8'b0})."""
+    return cfg.log2_beta << 28 | cfg.ii << 20 | cfg.dim(5) << 8
+
+
 def counter_delta(after: int, before: int) -> int:
     """Counts between two readings of a counter, modulo its width (a reader that keeps
     readings across a wrap, or across a preset, still gets the right difference)."""

@@ -47,6 +47,29 @@ class GoldenBackend:
         return [b for _, _, b in self.periods(beats)]
 
 
+# AXI DMA v7.1 in direct register mode (PG021 v7.1 "Register Space"): byte offsets of the
+# registers the runtime reads, and the DMASR bits (MM2S_DMASR and S2MM_DMASR alike).
+DMA_REGS = {"MM2S_DMACR": 0x00, "MM2S_DMASR": 0x04, "MM2S_LENGTH": 0x28,
+            "S2MM_DMACR": 0x30, "S2MM_DMASR": 0x34, "S2MM_LENGTH": 0x58}
+DMASR_BITS = {0: "Halted", 1: "Idle", 3: "SGIncld", 4: "DMAIntErr", 5: "DMASlvErr",
+              6: "DMADecErr", 8: "SGIntErr", 9: "SGSlvErr", 10: "SGDecErr", 12: "IOC_Irq",
+              13: "Dly_Irq", 14: "Err_Irq"}
+DMASR_HALTED, DMASR_IDLE = 1 << 0, 1 << 1
+DMASR_ERRORS = sum(1 << b for b in (4, 5, 6, 8, 9, 10))
+
+
+def describe_dmasr(value: int) -> str:
+    """0x00004011 (Halted, DMAIntErr, Err_Irq)."""
+    names = [n for b, n in DMASR_BITS.items() if value >> b & 1]
+    return f"{value:#010x} ({', '.join(names) or 'running'})"
+
+
+class BoardError(RuntimeError):
+    """The overlay did something the runtime can detect as wrong: a DMA error or halt, a
+    short or long transfer, a wrong core, no progress. The message is one line with the
+    register state."""
+
+
 class PynqBackend:
     """ZCU104 overlay built by vivado/ (efgcn_ip_wrap + AXI DMA in simple mode).
 
@@ -56,12 +79,21 @@ class PynqBackend:
     hang as soon as the core holds a grid). Channels are polled through `.idle` (pynq's
     DMASR idle bit); `timeout_s` without progress raises with the status registers.
 
+    What it detects (each raises BoardError naming the register state): an error bit in
+    MM2S_DMASR or S2MM_DMASR (PG021: DMAIntErr, DMASlvErr, DMADecErr; checked at every poll,
+    since a channel that stops on an error never turns idle), a channel that halted while a
+    transfer was due, an S2MM transfer whose S2MM_LENGTH (the bytes the DMA really wrote,
+    PG021) is not one grid of 2*dim beats of 8 bytes (a TLAST early or late), more or fewer
+    grids than the input closes (GRIDS_OUT), an ID or CONFIG word of another core.
+    Buffers: the input is flushed before MM2S reads it; a received grid is read only after
+    `recv.wait()` (pynq invalidates a cacheable buffer there) and an explicit invalidate.
+
     Limits: MM2S transfers of at most `max_beats` beats (the DMA's buffer-length register,
     c_sg_length_width = 26 bits, allows 8 Mi beats); the number of grids to expect is
     computed from the input with the golden input stage, so the caller must end a stream
     with ADVANCE/RESET beats that close its last period; polling costs one CPU core.
-    Tested against a fake overlay with back-pressure (tests/test_runtime.py), never on a
-    board.
+    Tested against a fake overlay with back-pressure and injected faults
+    (tests/test_runtime.py), never on a board.
 
     Registers (efgcn.regmap): the ID word is checked once (a bitstream with another register
     map is refused); counters are read after a CTRL snapshot (LO, HI of one consistent set)
@@ -82,15 +114,23 @@ class PynqBackend:
         self.regs = overlay.efgcn_ip_wrap_0
         core_id = self.read_reg(regmap.word("ID"))
         if core_id != regmap.CORE_ID:
-            raise RuntimeError(f"pynq: the core's ID word is {core_id:#010x}, this runtime "
-                               f"speaks register map {regmap.CORE_ID:#010x} (rebuild the "
-                               f"bitstream or use a matching efgcn)")
+            raise BoardError(f"pynq: the core's ID word is {core_id:#010x}, this runtime "
+                             f"speaks register map {regmap.CORE_ID:#010x} (rebuild the "
+                             f"bitstream or use a matching efgcn)")
+        word = self.read_reg(regmap.word("CONFIG"))
+        if word != regmap.config_word(cfg):
+            raise BoardError(f"pynq: the core's CONFIG word is {word:#010x}, configuration "
+                             f"{cfg.name} needs {regmap.config_word(cfg):#010x}: the "
+                             f"bitstream was built for another configuration")
 
     def read_reg(self, word: int) -> int:
         return int(self.regs.read(4 * word))
 
     def write_reg(self, word: int, value: int) -> None:
         self.regs.write(4 * word, int(value))
+
+    def read_dma(self, name: str) -> int:
+        return int(self.dma.read(DMA_REGS[name]))
 
     def read_counters(self) -> dict[str, int]:
         """Every 64-bit status counter, from one CTRL snapshot (consistent with each other)."""
@@ -103,6 +143,27 @@ class PynqBackend:
 
     def grids_out(self) -> int:
         return self.read_counters()["GRIDS_OUT"]
+
+    def state(self) -> str:
+        """The register state for an error line: both DMASRs, S2MM_LENGTH, core STATUS."""
+        return (f"MM2S_DMASR={describe_dmasr(self.read_dma('MM2S_DMASR'))}, "
+                f"S2MM_DMASR={describe_dmasr(self.read_dma('S2MM_DMASR'))}, "
+                f"S2MM_LENGTH={self.read_dma('S2MM_LENGTH')}, "
+                f"core STATUS={self.read_reg(regmap.word('STATUS')):#x}")
+
+    def check_channel(self, ch: str, what: str) -> int:
+        """Raise if `ch` (MM2S or S2MM) shows an error bit or has halted; its DMASR."""
+        sr = self.read_dma(f"{ch}_DMASR")
+        if sr & DMASR_ERRORS:
+            raise BoardError(f"pynq: {what}: the AXI DMA {ch} channel stopped with an error, "
+                             f"{ch}_DMASR={describe_dmasr(sr)} (PG021: DMAIntErr = a stream "
+                             f"longer than the buffer or a zero length, DMASlvErr/DMADecErr = "
+                             f"the memory side answered SLVERR/DECERR); {self.state()}")
+        if sr & DMASR_HALTED:
+            raise BoardError(f"pynq: {what}: the AXI DMA {ch} channel is halted "
+                             f"({ch}_DMASR={describe_dmasr(sr)}: reset or stopped); "
+                             f"{self.state()}")
+        return sr
 
     def process(self, beats: np.ndarray) -> list[np.ndarray]:
         import time
@@ -117,28 +178,44 @@ class PynqBackend:
 
         def pump() -> None:
             nonlocal rbuf, last
-            if rbuf is not None and recv.idle:
-                out.append(np.array(rbuf, dtype=np.uint64))
-                _free(rbuf)
-                rbuf, last = None, time.monotonic()
+            if rbuf is not None:
+                what = f"grid {len(out)} of {expect}"
+                self.check_channel("S2MM", what)
+                if recv.idle:
+                    recv.wait()                       # pynq invalidates a cacheable buffer
+                    n = self.read_dma("S2MM_LENGTH")
+                    if n != 8 * burst:
+                        raise BoardError(
+                            f"pynq: {what}: S2MM wrote {n} bytes, one grid is {8 * burst} "
+                            f"(2*dim = {burst} beats of 8 bytes): TLAST came "
+                            f"{'early' if n < 8 * burst else 'late'}; {self.state()}")
+                    _invalidate(rbuf)
+                    out.append(np.array(rbuf, dtype=np.uint64))
+                    _free(rbuf)
+                    rbuf, last = None, time.monotonic()
             if rbuf is None and len(out) < expect:
                 rbuf = self.allocate(shape=(burst,), dtype=np.uint64)
                 recv.transfer(rbuf)
             if time.monotonic() - last > self.timeout_s:
-                raise RuntimeError(
+                raise BoardError(
                     f"pynq: no progress for {self.timeout_s} s ({len(out)}/{expect} grids; "
-                    f"core status {self.read_reg(regmap.word('STATUS')):#x}, grids out "
-                    f"{regmap.counter_delta(self.grids_out(), grids_before)})")
+                    f"grids out {regmap.counter_delta(self.grids_out(), grids_before)}; "
+                    f"{self.state()})")
 
         try:
             pump()
-            for lo in range(0, len(beats), self.max_beats):
+            for k, lo in enumerate(range(0, len(beats), self.max_beats)):
                 chunk = beats[lo:lo + self.max_beats]
                 inbuf = self.allocate(shape=(len(chunk),), dtype=np.uint64)
                 inbuf[:] = chunk
+                _flush(inbuf)                          # MM2S reads memory, not the cache
                 send.transfer(inbuf)
+                what = f"input transfer {k} ({len(chunk)} beats from beat {lo})"
                 while not send.idle:
+                    self.check_channel("MM2S", what)
                     pump()
+                self.check_channel("MM2S", what)
+                send.wait()
                 last = time.monotonic()
                 _free(inbuf)
             while len(out) < expect:
@@ -148,8 +225,23 @@ class PynqBackend:
                 _free(rbuf)
         done = regmap.counter_delta(self.grids_out(), grids_before)
         if done != expect:
-            raise RuntimeError(f"the core reports {done} grids, expected {expect}")
+            raise BoardError(f"pynq: the core reports {done} grids (GRIDS_OUT), the input "
+                             f"closes {expect}; {self.state()}")
         return out
+
+
+def _flush(buf) -> None:
+    """Write a cacheable pynq buffer back to memory before the DMA reads it."""
+    flush = getattr(buf, "flush", None)
+    if flush is not None:
+        flush()
+
+
+def _invalidate(buf) -> None:
+    """Drop a cacheable pynq buffer's cache lines before the CPU reads what the DMA wrote."""
+    inv = getattr(buf, "invalidate", None)
+    if inv is not None:
+        inv()
 
 
 def _free(buf) -> None:

@@ -8,9 +8,38 @@ from efgcn.bench import synthetic_events
 from efgcn.config import get_config
 from efgcn.golden import packing, pipeline, quant
 from efgcn.golden import stream as gstream
-from efgcn.runtime import GoldenBackend, PynqBackend, Runtime
+from efgcn.runtime import BoardError, GoldenBackend, PynqBackend, Runtime
 
 CFG = get_config("tiny-64")
+
+
+class FakeBuffer(np.ndarray):
+    """A pynq contiguous buffer. cached=True: the CPU sees its cache, the DMA sees memory
+    (`memory`); flush() writes the cache back, invalidate() reloads it. So a runtime that
+    skips either reads or sends stale data."""
+
+    def __new__(cls, shape, dtype, cached=False):
+        obj = np.zeros(shape, dtype).view(cls)
+        obj.cached, obj.memory = cached, np.zeros(shape, dtype)
+        obj.flushes = obj.invalidates = 0
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.cached = getattr(obj, "cached", False)
+
+    def flush(self):
+        self.flushes += 1
+        self.memory[:] = np.asarray(self)
+
+    def invalidate(self):
+        self.invalidates += 1
+        np.asarray(self)[:] = self.memory
+
+    def dma_read(self):
+        return np.array(self.memory if self.cached else np.asarray(self))
+
+    def dma_write(self, data, n):
+        (self.memory if self.cached else np.asarray(self))[:n] = data[:n]
 
 
 class FakeOverlay:
@@ -23,10 +52,18 @@ class FakeOverlay:
     contents from the golden pipeline on the input seen so far. A `wait()` that cannot
     finish is a hang on the board, so it raises here.
 
-    Registers as efgcn.regmap defines them: ID, STATUS, CTRL and the 64-bit counters behind
-    a snapshot shadow (LO/HI words read the values of the last CTRL snapshot). GRIDS_OUT
-    starts at `grids_start` (what CTRL preset would load) and wraps modulo 2^64. Every
-    other access raises: the core would answer SLVERR, which PYNQ's MMIO does not show."""
+    The DMA's registers follow PG021 (efgcn.runtime.DMA_REGS): MM2S_DMASR / S2MM_DMASR with
+    Idle, Halted, IOC_Irq and the error bits, S2MM_LENGTH = the bytes the last S2MM transfer
+    wrote. Faults can be injected: `fault=("mm2s_error", k, bits)` (MM2S transfer k stops
+    with those DMASR error bits), `("s2mm_error", g, bits)` (grid g), `("short", g, beats)`
+    (grid g ends after `beats` beats: TLAST early), `("halt", g, 0)` (the S2MM channel
+    halts, no error, before grid g).
+
+    Registers as efgcn.regmap defines them: ID, CONFIG, STATUS, CTRL and the 64-bit counters
+    behind a snapshot shadow (LO/HI words read the values of the last CTRL snapshot).
+    GRIDS_OUT starts at `grids_start` (what CTRL preset would load) and wraps modulo 2^64.
+    Every other access raises: the core would answer SLVERR, which PYNQ's MMIO does not
+    show."""
 
     class _Chan:
         def __init__(self, fake, kind):
@@ -44,10 +81,34 @@ class FakeOverlay:
         def wait(self):
             if not self.idle:
                 raise RuntimeError(f"fake DMA: {self.kind} would hang (core back-pressure)")
+            self.fake.waits[self.kind] += 1
 
-    def __init__(self, cfg, params, grids_start=0, core_id=regmap.CORE_ID):
+    class _Dma:
+        def __init__(self, fake):
+            self.fake = fake
+            self.sendchannel = FakeOverlay._Chan(fake, "send")
+            self.recvchannel = FakeOverlay._Chan(fake, "recv")
+
+        def read(self, offset):
+            from efgcn.runtime import DMA_REGS
+            f = self.fake
+            f.advance()
+            for ch, kind in (("MM2S", "send"), ("S2MM", "recv")):
+                if offset == DMA_REGS[f"{ch}_DMASR"]:
+                    idle = f.busy[kind] is None and not f.sr_err[kind]
+                    return (f.sr_err[kind] | (2 if idle else 0) | (1 if f.halted[kind] else 0)
+                            | (1 << 12 if f.done[kind] else 0)
+                            | (1 << 14 if f.sr_err[kind] else 0))
+            if offset == DMA_REGS["S2MM_LENGTH"]:
+                return f.s2mm_length
+            raise AssertionError(f"the runtime reads DMA offset {offset:#x}")
+
+    def __init__(self, cfg, params, grids_start=0, core_id=regmap.CORE_ID, fault=None,
+                 config_word=None):
         self.cfg, self.params = cfg, params
         self.grids_start, self.core_id = grids_start, core_id
+        self.config_word = regmap.config_word(cfg) if config_word is None else config_word
+        self.fault = fault
         self.shadow = {k: 0 for k in regmap.COUNTERS}
         self.snapshots = 0
         self.known = np.zeros(0, np.uint64)       # every input beat handed to MM2S so far
@@ -55,23 +116,38 @@ class FakeOverlay:
         self.taken = 0                            # grids S2MM has taken
         self.sent = []                            # MM2S transfers
         self.busy = {"send": None, "recv": None}
+        self.sr_err = {"send": 0, "recv": 0}      # DMASR error bits (sticky: the channel stops)
+        self.halted = {"send": False, "recv": False}
+        self.done = {"send": False, "recv": False}
+        self.waits = {"send": 0, "recv": 0}
+        self.s2mm_length = 0
         self.ready_at = np.zeros(0, np.int64)     # grid g exists once ready_at[g] beats are in
         self._grids, self._grids_n = None, -1
-        self.axi_dma_0 = type("Dma", (), {})()
-        self.axi_dma_0.sendchannel = self._Chan(self, "send")
-        self.axi_dma_0.recvchannel = self._Chan(self, "recv")
+        self.axi_dma_0 = self._Dma(self)
         self.efgcn_ip_wrap_0 = self
 
+    def _fault(self, kind, index):
+        if self.fault and self.fault[0] == kind and self.fault[1] == index:
+            return self.fault[2]
+        return None
+
     def start(self, kind, buf):
-        self.busy[kind] = buf
+        self.busy[kind], self.done[kind] = buf, False
         if kind == "send":
-            self.sent.append(np.array(buf))
-            self.known = np.concatenate([self.known, np.asarray(buf, np.uint64)])
+            data = buf.dma_read() if isinstance(buf, FakeBuffer) else np.array(buf)
+            self.sent.append(data)
+            bits = self._fault("mm2s_error", len(self.sent) - 1)
+            if bits:                              # e.g. DMADecErr: nothing is read
+                self.sr_err["send"], self.halted["send"] = bits, True
+                return
+            self.known = np.concatenate([self.known, np.asarray(data, np.uint64)])
             toks = gstream.normalise_beats(self.cfg, self.known).tokens
             per = gstream.channels_per_output(self.cfg)
             last = toks[(toks["kind"] == gstream.TOK_CLOSE) & (toks["chan"] % per == per - 1)]
             self.ready_at = last["src"].astype(np.int64) + 1
             self.send_end = len(self.known)
+        elif self._fault("halt", self.taken) is not None:
+            self.halted["recv"] = True
 
     def produced(self, n_beats):
         return int(np.sum(self.ready_at <= n_beats))
@@ -86,16 +162,30 @@ class FakeOverlay:
     def advance(self):
         while True:
             moved = False
-            if self.busy["recv"] is not None and self.produced(self.consumed) > self.taken:
-                self.busy["recv"][:] = self.grid(self.taken)
+            buf = self.busy["recv"]
+            if buf is not None and not self.sr_err["recv"] and not self.halted["recv"] and \
+                    self.produced(self.consumed) > self.taken:
+                bits = self._fault("s2mm_error", self.taken)
+                if bits:
+                    self.sr_err["recv"], self.halted["recv"] = bits, True
+                    return
+                grid = self.grid(self.taken)
+                short = self._fault("short", self.taken)
+                n = len(grid) if short is None else short
+                if isinstance(buf, FakeBuffer):
+                    buf.dma_write(grid, n)
+                else:
+                    buf[:n] = grid[:n]
+                self.s2mm_length = 8 * n
                 self.taken += 1
-                self.busy["recv"] = None
+                self.busy["recv"], self.done["recv"] = None, True
                 moved = True
-            while self.busy["send"] is not None and self.produced(self.consumed) == self.taken:
+            while self.busy["send"] is not None and not self.sr_err["send"] and \
+                    self.produced(self.consumed) == self.taken:
                 self.consumed += 1
                 moved = True
                 if self.consumed == self.send_end:
-                    self.busy["send"] = None
+                    self.busy["send"], self.done["send"] = None, True
             if not moved:
                 return
 
@@ -115,6 +205,8 @@ class FakeOverlay:
         assert offset % 4 == 0 and regmap.readable(word), f"read of {offset:#x}: SLVERR"
         if word == regmap.word("ID"):
             return self.core_id
+        if word == regmap.word("CONFIG"):
+            return self.config_word
         for k in regmap.COUNTERS:
             if word in (regmap.word(f"{k}_LO"), regmap.word(f"{k}_HI")):
                 return self.shadow[k] >> (32 if word == regmap.word(f"{k}_HI") else 0) \
@@ -193,6 +285,88 @@ def test_send_then_receive_would_hang_on_the_fake():
     fake.axi_dma_0.sendchannel.transfer(inbuf)
     with pytest.raises(RuntimeError, match="would hang"):
         fake.axi_dma_0.sendchannel.wait()
+
+
+def _cached_alloc(shape, dtype):
+    return FakeBuffer(shape, dtype, cached=True)
+
+
+def test_pynq_backend_synchronises_cached_buffers():
+    """Cacheable buffers: the runtime flushes what MM2S reads and invalidates (recv.wait()
+    and invalidate()) what S2MM wrote before reading it, so the result is golden's."""
+    qp = quant.random_params(CFG, 5)
+    ev = stream(3)
+    fake = FakeOverlay(CFG, qp)
+    bufs = []
+
+    def alloc(shape, dtype):
+        bufs.append(FakeBuffer(shape, dtype, cached=True))
+        return bufs[-1]
+
+    got = Runtime(CFG, qp, PynqBackend(CFG, qp, overlay=fake, allocate=alloc,
+                                       max_beats=1000)).run(ev)
+    assert got == Runtime(CFG, qp, GoldenBackend(CFG, qp)).run(ev)
+    grids = [b for b in bufs if b.shape == (2 * CFG.dim(5),)]
+    assert all(b.invalidates >= 1 for b in grids) and fake.waits["recv"] == len(got)
+    assert all(b.flushes == 1 for b in bufs if b.shape != (2 * CFG.dim(5),))
+
+
+def test_cached_buffers_are_stale_without_sync():
+    """The fake can fail: a cacheable grid buffer read without invalidate holds zeros, and
+    an input buffer sent without flush reaches the core as zeros."""
+    qp = quant.random_params(CFG, 5)
+    beats = packing.pack_events(stream(3))
+    fake = FakeOverlay(CFG, qp)
+    inbuf = FakeBuffer((len(beats),), np.uint64, cached=True)
+    inbuf[:] = beats
+    rbuf = FakeBuffer((2 * CFG.dim(5),), np.uint64, cached=True)
+    fake.axi_dma_0.recvchannel.transfer(rbuf)
+    fake.axi_dma_0.sendchannel.transfer(inbuf)           # no flush: the core reads zeros
+    assert not fake.sent[0].any()
+    fake2 = FakeOverlay(CFG, qp)
+    inbuf.flush()
+    fake2.axi_dma_0.recvchannel.transfer(rbuf)
+    fake2.axi_dma_0.sendchannel.transfer(inbuf)
+    assert fake2.axi_dma_0.recvchannel.idle             # one grid written, to memory only
+    assert not np.asarray(rbuf).any() and rbuf.memory.any()
+
+
+ERR = {"DMAIntErr": 1 << 4, "DMASlvErr": 1 << 5, "DMADecErr": 1 << 6}
+
+
+@pytest.mark.parametrize("fault,message", [
+    (("s2mm_error", 1, ERR["DMASlvErr"]),
+     r"grid 1 of \d+: the AXI DMA S2MM channel stopped with an error, "
+     r"S2MM_DMASR=0x00004021 \(Halted, DMASlvErr, Err_Irq\)"),
+    (("s2mm_error", 0, ERR["DMAIntErr"]), r"S2MM_DMASR=0x00004011 \(Halted, DMAIntErr, Err_Irq\)"),
+    (("mm2s_error", 1, ERR["DMADecErr"]),
+     r"input transfer 1 \(1000 beats from beat 1000\): the AXI DMA MM2S channel stopped "
+     r"with an error, MM2S_DMASR=0x00004041 \(Halted, DMADecErr, Err_Irq\)"),
+    (("short", 2, 5), r"grid 2 of \d+: S2MM wrote 40 bytes, one grid is 256 \(2\*dim = 32 "
+                      r"beats of 8 bytes\): TLAST came early; MM2S_DMASR="),
+    (("halt", 1, 0), r"grid 1 of \d+: the AXI DMA S2MM channel is halted"),
+])
+def test_pynq_backend_reports_dma_faults(fault, message):
+    """Each fault a board can show is injected into the fake overlay: the runtime stops at
+    once (not after its no-progress timeout) with one line naming the register state."""
+    import time
+    qp = quant.random_params(CFG, 5)
+    fake = FakeOverlay(CFG, qp, fault=fault)
+    pynq = PynqBackend(CFG, qp, overlay=fake, allocate=_alloc, max_beats=1000, timeout_s=600)
+    t0 = time.monotonic()
+    with pytest.raises(BoardError, match=message) as e:
+        Runtime(CFG, qp, pynq).run(stream(3))
+    assert "\n" not in str(e.value) and "core STATUS=" in str(e.value)
+    assert time.monotonic() - t0 < 300
+
+
+def test_pynq_backend_refuses_another_configuration():
+    qp = quant.random_params(CFG, 5)
+    other = get_config("tiny-32")
+    with pytest.raises(BoardError, match="CONFIG word is 0x.*configuration tiny-64 needs"):
+        PynqBackend(CFG, qp, overlay=FakeOverlay(CFG, qp,
+                                                 config_word=regmap.config_word(other)),
+                    allocate=_alloc)
 
 
 def test_runtime_refuses_a_bundle_without_head():
