@@ -25,14 +25,13 @@ from pathlib import Path
 
 import pytest
 
+from efgcn.hw import vivado_reports as parse_reports  # vivado/parse_reports.py's library
+
 ROOT = Path(__file__).resolve().parents[1]
 VIVADO = ROOT / "vivado"
 STUB = VIVADO / "stubs" / "vivado"
 HAVE_TOP = (ROOT / "rtl" / "sv" / "efgcn_top.sv").is_file()
 PIN = (VIVADO / "VIVADO_VERSION").read_text().strip()
-
-sys.path.insert(0, str(VIVADO))
-import parse_reports  # noqa: E402
 
 # scripts/setup.sh installs tclsh and make; a missing tool is a failure, not a skip.
 assert shutil.which("tclsh") and shutil.which("make"), "needs tclsh 8.6 and make (scripts/setup.sh)"

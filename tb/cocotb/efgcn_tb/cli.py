@@ -36,26 +36,9 @@ def main(argv: list[str] | None = None) -> int:
 
     test_module = f"test_{a.module}"
     try:
-        tm = importlib.import_module(test_module)
-    except ModuleNotFoundError as e:
-        if e.name != test_module:
-            raise
-        if (TB_DIR / f"{test_module}.py").is_file():   # python -m from tb/cocotb finds it
-            print(f"error: {test_module} is not importable: run `make -C sim sim "
-                  f"MODULE={a.module}` (it runs this from {TB_DIR})", file=sys.stderr)
-        else:
-            print(f"error: no tb/cocotb/{test_module}.py for MODULE={a.module}", file=sys.stderr)
-        return 2
-    if not hasattr(tm, "sim_args"):
-        print(f"error: {test_module}.py defines no sim_args(config)", file=sys.stderr)
-        return 2
-    # a sim_args(config, sim=...) may pick a smaller default for the slower simulator
-    kw = {"sim": a.sim} if "sim" in inspect.signature(tm.sim_args).parameters else {}
-    args = dict(tm.sim_args(a.config, **kw))
-    unknown = set(args) - ALLOWED
-    if unknown or "sources" not in args:
-        print(f"error: {test_module}.sim_args() returned keys {sorted(args)}; "
-              f"need 'sources', may have {sorted(ALLOWED)}", file=sys.stderr)
+        args = module_args(a.module, a.config, sim=a.sim)
+    except ConventionError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     args.setdefault("config", a.config)
     try:
@@ -65,6 +48,37 @@ def main(argv: list[str] | None = None) -> int:
         print(f"FAIL: {e}", file=sys.stderr)
         return 1
     return 0
+
+
+class ConventionError(ValueError):
+    """A test module that is missing or breaks the sim_args() convention."""
+
+
+def module_args(module: str, config: str | None = None, sim: str = "verilator", **kw) -> dict:
+    """`run()` arguments from tb/cocotb/test_<module>.py's sim_args(config, **kw), the build
+    convention `make sim` and the module benches share. The test module is found by name, as
+    cocotb finds it in the simulator: run from tb/cocotb."""
+    test_module = f"test_{module}"
+    try:
+        tm = importlib.import_module(test_module)
+    except ModuleNotFoundError as e:
+        if e.name != test_module:
+            raise
+        if (TB_DIR / f"{test_module}.py").is_file():   # python -m from tb/cocotb finds it
+            raise ConventionError(f"{test_module} is not importable: run `make -C sim sim "
+                                  f"MODULE={module}` (it runs this from {TB_DIR})") from None
+        raise ConventionError(f"no tb/cocotb/{test_module}.py for MODULE={module}") from None
+    if not hasattr(tm, "sim_args"):
+        raise ConventionError(f"{test_module}.py defines no sim_args(config)")
+    # a sim_args(config, sim=...) may pick a smaller default for the slower simulator
+    if "sim" in inspect.signature(tm.sim_args).parameters:
+        kw["sim"] = sim
+    args = dict(tm.sim_args(config, **kw))
+    unknown = set(args) - ALLOWED
+    if unknown or "sources" not in args:
+        raise ConventionError(f"{test_module}.sim_args() returned keys {sorted(args)}; "
+                              f"need 'sources', may have {sorted(ALLOWED)}")
+    return args
 
 
 if __name__ == "__main__":
