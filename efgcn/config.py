@@ -48,7 +48,7 @@ class Config:
     bits: tuple[int, int, int, int, int] = (8, 8, 8, 8, 8)
     m_override: tuple[int, int, int, int] | None = None   # conv2..conv5
     ii: int = 15                   # edge-generation cadence, cycles per event
-    # Schedule options beyond the paper (issue 8); results are bit-exact in every mode.
+    # Schedule options beyond the paper (README "Beyond the paper"); results are bit-exact.
     skip_empty: bool = False       # sync convs skip vertices that do not exist (1 cycle each)
     overlap: bool = False          # conv3/conv4/conv5 start on rows their producer finished
     clock_hz: int = 200_000_000

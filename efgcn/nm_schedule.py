@@ -1,4 +1,4 @@
-"""Static access schedule of the banked neighbourhood matrix (u_gg_edges, issue 8).
+"""Static access schedule of the banked neighbourhood matrix (u_gg_edges, cadence -ii<N>).
 
 The NM is split into NB banks (NB a power of two): cell (x, y) lies in bank
 (x + A*y) mod NB at address {y, x >> log2(NB)} of that bank, each bank a true dual-port RAM.

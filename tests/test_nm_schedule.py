@@ -1,4 +1,4 @@
-"""The banked neighbourhood-matrix schedule of u_gg_edges (efgcn.nm_schedule, issue 8)."""
+"""The banked neighbourhood-matrix schedule of u_gg_edges (efgcn.nm_schedule, -ii<N>)."""
 from __future__ import annotations
 
 import itertools

@@ -576,7 +576,7 @@ def test_efgcn_top_schedule(config):
 
 @pytest.mark.parametrize("config", ["tiny-32-ii4"])
 def test_efgcn_top_cadence(config):
-    """A faster edge-generation cadence (issue 8, suffix -ii<N>: banked NM, more conv1
+    """A faster edge-generation cadence (suffix -ii<N>: banked NM, more conv1
     units): the full pipeline, back-to-back input and reliability checks, every beat
     bit-exact with golden (the cadence must not change any result)."""
     run_top(config, "verilator", ["registers", "full_pipeline", "continuous", "input_burst",

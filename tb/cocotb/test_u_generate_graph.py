@@ -662,7 +662,7 @@ CASES = [
     ("verilator", "tiny-32", None),
     ("verilator", "tiny-64", None),
     ("verilator", "b-128-100ms", QUICK),
-    # faster cadences (issue 8): a banked NM, 2 (II = 8) and 4 (II = 4) banks
+    # faster cadences (-ii<N>): a banked NM, 2 (II = 8) and 4 (II = 4) banks
     ("verilator", "tiny-32-ii8", QUICK),
     ("verilator", "tiny-32-ii4", None),
     pytest.param("icarus", "tiny-32", ICARUS, marks=pytest.mark.icarus, id="icarus-tiny-32"),

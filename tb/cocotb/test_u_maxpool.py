@@ -533,7 +533,7 @@ def test_u_maxpool(sim, config):
 
 @pytest.mark.parametrize("sim,config", [
     ("verilator", "tiny-32"),
-    ("verilator", "tiny-32-ii8"),     # issue 8: banked NM, 4 conv1 units, 8 cycles/event
+    ("verilator", "tiny-32-ii8"),     # -ii8: banked NM, 4 conv1 units, 8 cycles/event
     ("verilator", "tiny-32-ii4"),     # 4 NM banks, 8 conv1 units, pool1 at 1 event / 4 cycles
     pytest.param("icarus", "tiny-32", marks=[pytest.mark.icarus, pytest.mark.slow]),
     pytest.param("icarus", "tiny-32-ii4", marks=[pytest.mark.icarus, pytest.mark.slow]),

@@ -12,7 +12,7 @@ against the golden model while they run):
     the latency from an isolated input beat's handshake to its pool1 write.
 The cadence must equal the configuration's II (15 for the paper's design: 13.3 M events/s
 at 200 MHz); the command exits 1 otherwise. --ii 15,8,4 runs every configuration at each
-cadence (suffix -ii<N>, issue 8: banked neighbourhood matrix, N_UNITS = ceil(30 / II)).
+cadence (suffix -ii<N>: banked neighbourhood matrix, N_UNITS = ceil(30 / II)).
 
     scripts/bench_event_half.py [--sim verilator|icarus] [--configs tiny-32,b-128-100ms]
                                 [--ii 15,8,4] [--out out/bench_event_half.json]

@@ -1,4 +1,4 @@
-"""Latency of the schedules (issue 8): paper, -skip, -overlap, -skip-overlap, per preset.
+"""Latency of the schedules beyond the paper: -skip, -overlap, -skip-overlap vs the paper's, per preset.
 
     python scripts/bench_latency.py [--configs s-128-100ms,...] [--schedules skip,overlap,...]
                                     [--cases dense,0.06,0.3,1.35] [--out out/bench_latency]
