@@ -31,9 +31,9 @@ from cocotb.triggers import FallingEdge, ReadOnly
 
 from efgcn_tb.clock import TB
 from efgcn_tb.scoreboard import Scoreboard
-from efgcn_tb.tokens import (DIRECTED, TOK_CLOSE, TOK_EVENT, TOK_RESET, Gap,
+from efgcn_tb.tokens import (DIRECTED, PAUSE_RUN, TOK_CLOSE, TOK_EVENT, TOK_RESET, Gap,
                              Token, TokenDriver, TokenMonitor, beats_stimulus, golden_stimulus,
-                             pauses, random_events, random_slots, token_list)
+                             pauses, random_events, random_slots, stream_cycles, token_list)
 from efgcn_tb.variants import DEFAULT, VARIANTS, generated_sources, make_params, variant
 
 from efgcn.config import N_SLOTS
@@ -68,8 +68,14 @@ class ConvTB(TB):
         self.sb = Scoreboard(f"u_async_conv[{self.name}]", self.log)
         self.log.info("%s: %s, %d units x %d steps, %d-bit, dim %d", self.name, recipe,
                       self.n_units, self.steps, self.bits, self.dim)
+        self.src = self.sink = "none"
+        self.held = PAUSE_RUN             # the longest stall of the sink a test makes
+        # the input waits for a unit, a unit for the output FIFO, which drains at the sink
+        self.watch("s_tok", "s_tok_valid_i", "s_tok_ready_o",
+                   lambda: 4 * (self.held + self.steps + 8))
 
     def start(self, src: str = "none", sink: str = "none") -> None:
+        self.src, self.sink = src, sink
         self.drv = TokenDriver(self.dut, self.clk, pause=pauses(src, self.rng))
         self.mon = TokenMonitor(self.dut, self.clk, self.sb.got, pause=pauses(sink, self.rng),
                                 reset=self.rst)
@@ -89,8 +95,11 @@ class ConvTB(TB):
                 out.append(t._replace(feat=0))
         return out
 
-    def run_tokens(self, toks: list, p: np.ndarray, slots: EdgeSlots) -> None:
-        """Queue tokens (Gap items allowed) and their expected outputs."""
+    def run_tokens(self, toks: list, p: np.ndarray, slots: EdgeSlots, extra: int = 0) -> None:
+        """Queue tokens (Gap items allowed) and their expected outputs; arm the deadline
+        (extra: cycles the test adds, e.g. a long stall)."""
+        self.bound(stream_cycles(toks, self.steps, self.src, self.sink) + self.steps + 46
+                   + extra, f"{len(toks)} stream items")
         real = [t for t in toks if isinstance(t, Token)]
         for e in self.expected(real, p, slots):
             self.sb.expect(e)
@@ -264,12 +273,13 @@ async def conv_backpressure_and_idle(dut):
     tb = ConvTB(dut)
     await tb.reset()
     stall = itertools.chain(itertools.repeat(True, 400), itertools.repeat(False))
+    tb.held = 400
     tb.drv = TokenDriver(tb.dut, tb.clk)
     tb.mon = TokenMonitor(tb.dut, tb.clk, tb.sb.got, pause=stall)
     toks, p, slots = random_tokens(tb, 40, p_other=0.0)
     items = toks[:20] + [Gap(37)] + [Token(TOK_CLOSE)] * 12 + [Token(TOK_RESET)] * 3 + \
         [Gap(5)] + toks[20:30] + [Gap(100)] + toks[30:]
-    tb.run_tokens(items, p, slots)
+    tb.run_tokens(items, p, slots, extra=400 + 300)
     for _ in range(300):
         await FallingEdge(tb.clk)
     assert len(tb.drv.accepted) == tb.depth, \
@@ -285,6 +295,7 @@ async def conv_reset_in_flight(dut):
     await tb.reset()
     tb.start("none", "none")
     toks, p, slots = random_tokens(tb, 6, p_other=0.0)
+    tb.bound(stream_cycles(toks, tb.steps) + 2 * tb.steps + 8, "tokens before the reset")
     tb.drv.send(toks)
     for _ in range(2 * tb.steps + 3):
         await FallingEdge(tb.clk)
@@ -345,3 +356,14 @@ def test_u_async_conv_icarus_all(config):
 def test_u_async_conv_extra(sim, config):
     from efgcn_tb.runner import run
     run("u_async_conv", test_module="test_u_async_conv", sim=sim, **sim_args(config))
+
+
+@pytest.mark.icarus
+def test_u_async_conv_stuck_input():
+    """s_tok_ready_o held at 0: the watchdog names the input handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "s_tok", "s_tok_ready_o", wall_s=15, module="u_async_conv",
+                 test_module="test_u_async_conv", sim="icarus", testcase="conv_directed_tables",
+                 build_dir=SIM_BUILD / "u_async_conv" / "icarus" / "stuck",
+                 **sim_args("tiny-32-wide"))

@@ -80,6 +80,19 @@ def pauses(kind: str, rng: random.Random) -> Iterator[bool]:
 
 
 PAUSES = ("none", "random", "burst")
+# the share of cycles each pattern holds (burst: runs of 1..40 either way), for deadlines
+PAUSE_SHARE = {"none": 0.0, "random": 0.4, "rare": 0.1, "heavy": 0.75, "cycle": 0.75,
+               "burst": 0.5}
+PAUSE_RUN = 40          # the longest run any pattern holds (burst), for handshake watchdogs
+
+
+def stream_cycles(items, per_token: int, src: str = "none", sink: str = "none") -> int:
+    """The cycles a token stream should take: each token per_token cycles, slowed by the
+    source's and the sink's pauses; Gap items as they say."""
+    gaps = sum(it.cycles for it in items if isinstance(it, Gap))
+    n = sum(1 for it in items if not isinstance(it, Gap))
+    share = (1 - PAUSE_SHARE[src]) * (1 - PAUSE_SHARE[sink])
+    return gaps + int(n * per_token / share) + PAUSE_RUN
 
 
 # ---- driver and monitor (cocotb-bus) ---------------------------------------------------------
