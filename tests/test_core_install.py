@@ -3,7 +3,8 @@
 A fresh venv (no pip of its own, no site packages) gets numpy at the pinned version and a
 wheel of this source tree, both installed by this venv's pip (`pip --python`); the wheel is
 built from a copy of the package folders, so the checkout gets no build/ folder. Then the
-core commands run there, with no torch importable and none imported, and `efgcn show` fails
+core commands run there (and the board self-test's modules import), with no torch importable
+and none imported, and `efgcn show` fails
 with the one-line hint naming the extra. numpy comes from pip's own cache after the first run.
 """
 from __future__ import annotations
@@ -41,6 +42,8 @@ for name, argv in commands.items():
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = main(argv)
     res[name] = [rc, out.getvalue(), err.getvalue()]
+import efgcn.board, efgcn.cli.board, efgcn.runtime  # the board path: PYNQ's Python, no torch
+res["board import"] = [0, "", ""]
 res["torch imported"] = sorted(m for m in sys.modules if m.split(".")[0] == "torch")
 print(json.dumps(res))
 """

@@ -1,4 +1,7 @@
 """Runtime: golden backend predictions, and the pynq backend against a fake overlay."""
+import json
+import re
+
 import numpy as np
 import pytest
 
@@ -57,7 +60,7 @@ class FakeOverlay:
     wrote. Faults can be injected: `fault=("mm2s_error", k, bits)` (MM2S transfer k stops
     with those DMASR error bits), `("s2mm_error", g, bits)` (grid g), `("short", g, beats)`
     (grid g ends after `beats` beats: TLAST early), `("halt", g, 0)` (the S2MM channel
-    halts, no error, before grid g).
+    halts, no error, before grid g), `("corrupt", g, beat)` (bit 0 of that beat flipped).
 
     Registers as efgcn.regmap defines them: ID, CONFIG, STATUS, CTRL and the 64-bit counters
     behind a snapshot shadow (LO/HI words read the values of the last CTRL snapshot).
@@ -170,6 +173,10 @@ class FakeOverlay:
                     self.sr_err["recv"], self.halted["recv"] = bits, True
                     return
                 grid = self.grid(self.taken)
+                flip = self._fault("corrupt", self.taken)
+                if flip is not None:              # one bit of one beat wrong
+                    grid = grid.copy()
+                    grid[flip] ^= np.uint64(1)
                 short = self._fault("short", self.taken)
                 n = len(grid) if short is None else short
                 if isinstance(buf, FakeBuffer):
@@ -190,8 +197,17 @@ class FakeOverlay:
                 return
 
     def live(self):
-        return {k: (self.grids_start + self.taken) % regmap.COUNTER_MOD if k == "GRIDS_OUT"
-                else 0 for k in regmap.COUNTERS}
+        """The counters of the beats consumed so far (the golden input stage's counts)."""
+        norm = gstream.normalise_beats(self.cfg, self.known[:self.consumed])
+        kinds, ref = norm.tokens["kind"], norm.refused_counts()
+        out = {k: 0 for k in regmap.COUNTERS}
+        out.update(EVENTS_IN=int(np.sum(kinds == gstream.TOK_EVENT)),
+                   CHANNELS_CLOSED=int(np.sum(kinds == gstream.TOK_CLOSE)),
+                   RESETS=int(np.sum(kinds == gstream.TOK_RESET)),
+                   REFUSED_MALFORMED=ref["malformed"], REFUSED_SENSOR=ref["out_of_sensor"],
+                   REFUSED_BACKWARDS=ref["backwards"],
+                   GRIDS_OUT=(self.grids_start + self.taken) % regmap.COUNTER_MOD)
+        return out
 
     def write(self, offset, value):
         assert offset % 4 == 0 and regmap.writable(offset // 4), f"write of {offset:#x}: SLVERR"
@@ -412,3 +428,79 @@ def test_golden_backend_streams_a_gap_beyond_the_beat_limit():
     want = list(pipeline.stream(cfg, qp, events=ev))
     assert [p.logits for p in preds] == [p.prediction.logits.tolist() for p in want]
     assert [p.end_us for p in preds] == [p.end_us for p in want]
+
+
+# ---- efgcn board selftest, end to end on the fake overlay ------------------------------------
+
+def _board(tmp_path, monkeypatch, seed=0, fault=None, allocate=_cached_alloc):
+    """A built bitstream's out/ folder (a .bit, its .hwh, build_info.json of a random-
+    parameter tiny-32 build of `seed`) and efgcn.board.open_pynq on the fake overlay."""
+    import json
+
+    from efgcn import board
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "efgcn_tiny-32.bit").write_bytes(b"bit")
+    (out / "efgcn_tiny-32.hwh").write_text("<EDKSYSTEM/>")
+    (out / "build_info.json").write_text(json.dumps({
+        "config": "tiny-32", "random_params": 1, "core_clock_mhz": 199.998,
+        "parameters": f"RANDOM (efgcn.golden.quant.random_params seed {seed})"}))
+    fakes = []
+
+    def open_fake(bitfile, cfg, params):
+        assert bitfile == str(out / "efgcn_tiny-32.bit")
+        fakes.append(FakeOverlay(cfg, quant.random_params(cfg, seed), fault=fault))
+        return PynqBackend(cfg, params, overlay=fakes[-1], allocate=allocate)
+
+    monkeypatch.setattr(board, "open_pynq", open_fake)
+    return out / "efgcn_tiny-32.bit", fakes
+
+
+def test_board_selftest_passes_on_a_good_overlay(tmp_path, monkeypatch, capsys):
+    from efgcn.cli import main
+    bit, fakes = _board(tmp_path, monkeypatch)
+    assert main(["board", "selftest", "--bitfile", str(bit), "--repeats", "3"]) == 0
+    out = capsys.readouterr().out
+    n = int(re.search(r"(\d+) grids expected", out).group(1))
+    assert n >= 10 and f"grids: {n}/{n} equal to golden, beat for beat" in out
+    assert re.search(r"counters: EVENTS_IN \d+, .*GRIDS_OUT %d, RESETS 2: equal to golden" % n,
+                     out)
+    assert re.search(r"throughput: \d+ beats in [\d.]+ s = [\d.]+ k beats/s", out)
+    assert re.search(r"latency: one grid host to host, median [\d.]+ ms, max [\d.]+ ms over 3 "
+                     r"runs", out)
+    assert out.rstrip().endswith("SELFTEST PASS")
+    assert fakes[0].taken == n + 3                       # every grid went through S2MM
+    assert main(["board", "selftest", "--bitfile", str(bit), "--repeats", "2", "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["passed"] and js["grids_equal"] == js["grids"] == n and len(js["latency_s"]) == 2
+
+
+@pytest.mark.parametrize("kw,message", [
+    ({"fault": ("corrupt", 3, 5)}, r"selftest failed: grid 3 beat 5: 0x[0-9a-f]{16}, golden 0x"),
+    ({"fault": ("s2mm_error", 2, 1 << 5)}, r"pynq: grid 2 of \d+: the AXI DMA S2MM channel "
+                                            r"stopped with an error, S2MM_DMASR=0x00004021"),
+    ({"seed": 1}, r"selftest failed: grid \d+ beat \d+"),    # the board has other weights
+])
+def test_board_selftest_fails_with_one_line(tmp_path, monkeypatch, capsys, kw, message):
+    from efgcn.cli import main
+    seed = kw.get("seed", 0)
+    bit, _ = _board(tmp_path, monkeypatch, seed=seed, fault=kw.get("fault"))
+    argv = ["board", "selftest", "--bitfile", str(bit), "--repeats", "1", "--seed", "0"]
+    assert main(argv) == 1
+    cap = capsys.readouterr()
+    err = [ln for ln in cap.err.splitlines() if ln.startswith("efgcn: error:")]
+    assert len(err) == 1 and re.search(message, err[0]), cap.err
+    assert "Traceback" not in cap.err
+
+
+def test_board_selftest_needs_the_hwh_and_pynq(tmp_path, monkeypatch, capsys):
+    from efgcn.cli import main
+    bit, _ = _board(tmp_path, monkeypatch)
+    bit.with_suffix(".hwh").unlink()
+    assert main(["board", "selftest", "--bitfile", str(bit)]) == 1
+    assert "efgcn_tiny-32.hwh: missing" in capsys.readouterr().err
+    monkeypatch.undo()                                   # the real open_pynq: no pynq here
+    bit.with_suffix(".hwh").write_text("<EDKSYSTEM/>")
+    assert main(["board", "selftest", "--bitfile", str(bit)]) == 1
+    assert "efgcn board selftest needs pynq: pip install 'efgcn[board]'" in \
+        capsys.readouterr().err

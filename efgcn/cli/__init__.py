@@ -12,15 +12,15 @@ import argparse
 import os
 import sys
 
-from efgcn.cli import (bench, bundle, config, data, estimate, events, golden, import_reference,
-                       plots, run, show, sim, train)
+from efgcn.cli import (bench, board, bundle, config, data, estimate, events, golden,
+                       import_reference, plots, run, show, sim, train)
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 130, 141          # 128 + SIGINT, 128 + SIGPIPE
 
 # Order of the groups in `efgcn --help`.
-GROUPS = (config, events, golden, bench, run, sim, estimate, train, show, plots, data, bundle,
-          import_reference)
+GROUPS = (config, events, golden, bench, run, sim, board, estimate, train, show, plots, data,
+          bundle, import_reference)
 
 
 def build_parser() -> argparse.ArgumentParser:
