@@ -31,7 +31,7 @@ from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge
 from efgcn_tb.clock import TB
 from efgcn_tb.events_driver import EventsDriver, pause_pattern
 from efgcn_tb.scoreboard import Scoreboard
-from efgcn_tb.tokens import (DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET,
+from efgcn_tb.tokens import (DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET, PAUSE_RUN,
                              Stim, TokenMonitor, cycle_now, inverse, word)
 
 DEFAULT_CONFIG = "tiny-32"
@@ -102,6 +102,9 @@ class GGTB(TB):
         self.stim = Stim(self.cfg)
         self.mon = None
         self._watch = None
+        # the input waits at most for a RESET's NM clear, or a token held by a stalled sink
+        self.watch("s_axis", "s_axis_tvalid", "s_axis_tready",
+                   4 * (self.cfg.beta ** 2 // 2 + 8 + 4 * self.cfg.ii + PAUSE_RUN))
 
     @property
     def cycle(self) -> int:
@@ -147,13 +150,17 @@ class GGTB(TB):
                 else:
                     self.tready_low += 1
 
-    def budget(self, exp, n_beats) -> int:
-        """Generous cycle budget for a stream (stalls on both sides included)."""
+    def stream_cycles(self, exp, n_beats) -> int:
+        """What a stream should take: II per event, a cycle per token, up to 40 stall
+        cycles per beat (either side), an NM clear per RESET."""
         n_ev = sum(t.kind == TOK_EVENT for t in exp)
         n_rs = sum(t.kind == TOK_RESET for t in exp)
-        base = (n_ev * self.cfg.ii + len(exp) + n_beats * 40
+        return (n_ev * self.cfg.ii + len(exp) + n_beats * 40
                 + (n_rs + 1) * (self.cfg.beta ** 2 // 2 + 8))
-        return 8 * base + 5000
+
+    def budget(self, exp, n_beats) -> int:
+        """Generous cycle budget for a stream (stalls on both sides included)."""
+        return 8 * self.stream_cycles(exp, n_beats) + 5000
 
     async def run(self, words, src="none", sink="none", settle: int = 200):
         """Stream `words`, wait for every expected token, check nothing more comes and the
@@ -165,6 +172,7 @@ class GGTB(TB):
         self.drv.set_pause(src, self.rng)
         self.set_sink(sink)
         n_acc0 = len(self.accept_cycles)
+        self.bound(self.stream_cycles(exp, len(words)) + settle, f"{len(words)} beats")
         await self.drv.send_beats(words)
         limit = self.cycle + self.budget(exp, len(words))
         while self.sb.expected or len(self.accept_cycles) - n_acc0 < len(words):
@@ -337,6 +345,7 @@ async def max_rate_burst(dut):
     stall = (cfg.beta ** 2 // 2) + 4 * depth + 200       # tok_ready low this long at first
     sink = itertools.chain(itertools.repeat(True, stall), pause_pattern("random", rng))
     exp, norm = expected_tokens(cfg, s.words)
+    tb.bound(tb.stream_cycles(exp, n) + stall + 100, f"{n} beats behind a {stall}-cycle stall")
 
     async def watch():
         await ClockCycles(tb.clk, stall - 5)
@@ -534,6 +543,7 @@ async def event_file(dut):
         from efgcn.golden import packing
         words = [int(w) for w in packing.pack_events(evmod.read_events(path)[0])]
         exp, norm = expected_tokens(cfg, words)
+        tb.bound(tb.stream_cycles(exp, len(words)) + 100, f"{len(words)} beats of a file")
         for e in exp:
             tb.sb.expect(e)
         tb.set_sink("random")
@@ -687,3 +697,14 @@ def test_u_generate_graph_huge_gap():
     args = sim_args("b-128-100ms")
     args["extra_env"] = {"COCOTB_TEST_FILTER": select_tests(["huge_gap"])}
     run("u_generate_graph", test_module="test_u_generate_graph", sim="verilator", **args)
+
+
+@pytest.mark.icarus
+def test_u_generate_graph_stuck_input():
+    """s_axis_tready held at 0: the watchdog names the input handshake within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "s_axis", "s_axis_tready", wall_s=15, module="u_generate_graph",
+                 test_module="test_u_generate_graph", sim="icarus", testcase="borders_corners",
+                 build_dir=SIM_BUILD / "u_generate_graph" / "icarus" / "stuck",
+                 **sim_args("tiny-32"))
