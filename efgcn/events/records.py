@@ -10,9 +10,9 @@ import struct
 
 import numpy as np
 
-KIND_EVENT = 0
-KIND_ADVANCE = 1
-KIND_RESET = 2
+# a record's kind is its input beat's kind (one definition: the beat format)
+from efgcn.golden.packing import KIND_ADVANCE, KIND_EVENT, KIND_RESET
+
 KIND_NAMES = {KIND_EVENT: "EVENT", KIND_ADVANCE: "ADVANCE", KIND_RESET: "RESET"}
 
 # In memory: packed (14 bytes), native byte order. On a little-endian host this is the file

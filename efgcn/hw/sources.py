@@ -23,8 +23,8 @@ def load_bundle(path: Path, cfg):
     path = Path(path)
     if not path.exists():
         raise SystemExit(f"error: model bundle {path} does not exist")
-    from efgcn.model.export import BundleError, hw_config
-    from efgcn.model.export import load_bundle as _load
+    from efgcn.bundle import BundleError, hw_config
+    from efgcn.bundle import load_bundle as _load
     try:
         bundle = _load(path)
         cfg, warnings = hw_config(bundle, cfg)
