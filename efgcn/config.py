@@ -357,12 +357,31 @@ _CUSTOM = re.compile(r"^(?P<v>[sbl])-(?P<beta>\d+)-(?P<tw>\d+)ms(-(?P<bits>[678]
 _SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<overlap>overlap))$")
 
 
+# Modifiers of any preset, before the schedule suffixes: -<b>bit, -m<k>, -m<k2>.<k3>.<k4>.<k5>.
+_MOD_SUFFIX = re.compile(r"-(?:(?P<bits>[678])bit|m(?P<m>\d+(?:\.\d+){3}|\d+))$")
+
+
+def _modified_preset(base: str, name: str) -> Config:
+    cfg_name, mods = base, {}
+    while (mt := _MOD_SUFFIX.search(base)) and base not in PRESETS:
+        if mt["bits"]:
+            mods.setdefault("bits", (int(mt["bits"]),) * 5)
+        else:
+            ms = tuple(int(v) for v in mt["m"].split("."))
+            mods.setdefault("m_override", ms * 4 if len(ms) == 1 else ms)
+        base = base[:mt.start()]
+    if base not in PRESETS or not mods:
+        raise KeyError(f"unknown configuration {name!r}; presets: {', '.join(PRESETS)}")
+    return PRESETS[base].replace(name=cfg_name, **mods)
+
+
 def get_config(name: str, allow_overload: bool = False) -> Config:
     """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way,
     either followed by schedule suffixes `-ii<N>`, `-skip`, `-overlap` (e.g. `tiny-32-ii4`,
     `b-128-100ms-skip-overlap`). Raises ConfigError for a configuration the RTL cannot build
     or whose sync convs cannot keep up (`allow_overload=True` accepts the latter; see
-    `Config.overloads()`)."""
+    `Config.overloads()`). Any other preset takes the same `-<b>bit` and `-m<k>` (or
+    `-m<k2>.<k3>.<k4>.<k5>`, one m per sync conv) before the suffixes: `tiny-64-6bit`."""
     base, sched = name, {}
     while (mt := _SCHED_SUFFIX.search(base)) and base not in PRESETS:
         if mt["ii"]:
@@ -372,12 +391,11 @@ def get_config(name: str, allow_overload: bool = False) -> Config:
         base = base[:mt.start()]
     if base in PRESETS:
         cfg = PRESETS[base]
-    else:
-        mt = _CUSTOM.match(base)
-        if not mt:
-            raise KeyError(f"unknown configuration {name!r}; presets: {', '.join(PRESETS)}")
+    elif mt := _CUSTOM.match(base):
         cfg = _preset(mt["v"], int(mt["beta"]), int(mt["tw"]), int(mt["bits"] or 8),
                       int(mt["m"]) if mt["m"] else None, allow_overload)
+    else:
+        cfg = _modified_preset(base, name)
     if sched or allow_overload:
         cfg = cfg.replace(name=name, allow_overload=allow_overload, **sched)
     return cfg

@@ -237,3 +237,23 @@ def test_every_rtl_fatal_is_classified():
     found = {p.name: len(re.findall(r"\$fatal\s*\(", p.read_text()))
              for p in sorted(rtl.glob("*.sv")) if "$fatal" in p.read_text()}
     assert found == {k: len(v) for k, v in FATALS.items()}
+
+
+def test_one_configuration_grammar(capsys):
+    """Every configuration name in one grammar (efgcn.config.get_config): `-<b>bit` and
+    `-m<k>` / `-m<k2>.<k3>.<k4>.<k5>` on any preset (as the RTL tests name theirs), then the
+    schedule suffixes; the CLI takes the same names."""
+    t = get_config("tiny-64-6bit")
+    assert (t.name, t.bits, t.dims, t.beta) == ("tiny-64-6bit", (6,) * 5,
+                                                PRESETS["tiny-64"].dims, 64)
+    assert get_config("tiny-32-m2").m_override == (2, 2, 2, 2)
+    assert get_config("tiny-64-m1.2.4.8").m_override == (1, 2, 4, 8)
+    s = get_config("tiny-32-6bit-m2-skip-overlap")
+    assert (s.bits, s.m_override, s.skip_empty, s.overlap) == ((6,) * 5, (2,) * 4, True, True)
+    assert get_config("s-128-100ms-6bit") == PRESETS["s-128-100ms-6bit"]
+    assert get_config("b-128-100ms-7bit").bits == (7,) * 5
+    for bad in ("tiny-32-5bit", "tiny-32+6bit", "tiny-99-6bit", "tiny-32-m"):
+        with pytest.raises(KeyError):
+            get_config(bad)
+    assert main(["config", "show", "tiny-64-6bit"]) == 0
+    assert "tiny-64-6bit" in capsys.readouterr().out

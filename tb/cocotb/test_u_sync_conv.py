@@ -433,12 +433,12 @@ SETS = {
     "all": [("tiny-32", 2, 1), ("tiny-32", 3, 2), ("tiny-32", 4, 4), ("tiny-32", 5, 8),
             ("tiny-64", 2, 2), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-64", 4, 2),
             ("tiny-64", 5, 8), ("tiny-64", 5, 1),
-            ("tiny-32+6bit", 2, 8), ("tiny-32+6bit", 5, 1),
+            ("tiny-32-6bit", 2, 8), ("tiny-32-6bit", 5, 1),
             ("tiny-32", 2, 1, 1), ("tiny-32", 3, 4, 1), ("tiny-64", 4, 2, 1),
-            ("tiny-64", 5, 8, 1), ("tiny-32+6bit", 3, 1, 1),
+            ("tiny-64", 5, 8, 1), ("tiny-32-6bit", 3, 1, 1),
             ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
     "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
-    "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32+6bit", 4, 4),
+    "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32-6bit", 4, 4),
               ("tiny-32", 3, 2, 1, 1)],
 }
 
@@ -549,7 +549,7 @@ def conv_args(spec: str, seed: int = 1) -> dict:
 def sim_args(config: str | None = None, sim: str = "verilator") -> dict:
     """`make sim MODULE=u_sync_conv [CONFIG=c]`: the "all" instance set ("small" on Icarus,
     which is ~50x slower here), or the four sync layers of configuration c (modifiers
-    allowed: tiny-64+m4, tiny-32+6bit)."""
+    allowed: tiny-64-m4, tiny-32-6bit)."""
     return conv_args(config or ("small" if sim == "icarus" else "all"))
 
 

@@ -1,6 +1,6 @@
 """Golden `Channel` contents <-> feature memories, for the synchronous-half testbenches.
 
-* configurations: `make_config("tiny-32+6bit+m2")` = a preset plus modifiers; `gen_sources()`
+* configurations: `make_config("tiny-32-6bit-m2")` = efgcn.config.get_config; `gen_sources()`
   writes efgcn.hwgen's packages and weight files for it (plus a small package naming the
   weight files by absolute path) and returns the SV files in compile order.
 * channels: random golden Channels (random, empty, full, borders), memory words of a
@@ -29,18 +29,9 @@ TB_FILES_PKG = "efgcn_tb_files_pkg"
 
 # ---- configurations ------------------------------------------------------------------------
 def make_config(name: str) -> Config:
-    """`base[+<b>bit][+m<k>|+m<k2>.<k3>.<k4>.<k5>]`: a preset with its bits or m replaced."""
-    base, *mods = name.split("+")
-    cfg = get_config(base)
-    for mod in mods:
-        if mod.endswith("bit"):
-            cfg = cfg.replace(bits=(int(mod[:-3]),) * 5)
-        elif mod.startswith("m"):
-            ms = [int(v) for v in mod[1:].split(".")]
-            cfg = cfg.replace(m_override=tuple(ms * 4 if len(ms) == 1 else ms))
-        else:
-            raise ValueError(f"unknown configuration modifier {mod!r} in {name!r}")
-    return cfg.replace(name=name) if mods else cfg
+    """The configuration `name` in the one grammar (efgcn.config.get_config: a preset with
+    `-<b>bit`, `-m<k>` or `-m<k2>.<k3>.<k4>.<k5>`, then schedule suffixes)."""
+    return get_config(name)
 
 
 def params_seed(default: int = 1) -> int:

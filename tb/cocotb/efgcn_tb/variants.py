@@ -29,17 +29,6 @@ VARIANTS = {
     "tiny-32-ii4": ("tiny-32-ii4", "seed:11", {}),              # II = 4: 8 units x 4 steps
 }
 DEFAULT = "tiny-32-wide"
-def resolve_config(name: str) -> Config:
-    """A preset, or `<preset>-<b>bit` = that preset with every layer at b bits."""
-    try:
-        return get_config(name)
-    except KeyError:
-        for b in (6, 7, 8):
-            if name.endswith(f"-{b}bit"):
-                return get_config(name[:-len(f"-{b}bit")]).replace(name=name, bits=(b,) * 5)
-        raise
-
-
 def sat_params(cfg: Config, seed: int) -> QuantParams:
     """conv1 parameters that reach both clamps often, with the extreme codes the format
     allows: |w| = 255 rows, position codes up to 255, a dt table different from (and with a
@@ -84,8 +73,8 @@ def variant(name: str | None) -> tuple[Config, str, dict]:
     name = name or DEFAULT
     if name in VARIANTS:
         c, recipe, hdl = VARIANTS[name]
-        return resolve_config(c), recipe, dict(hdl)
-    return resolve_config(name), "seed:1", {}
+        return get_config(c), recipe, dict(hdl)
+    return get_config(name), "seed:1", {}
 
 
 def generated_sources(name: str, cfg: Config, recipe: str) -> list[Path]:
