@@ -44,6 +44,7 @@ class Dist:
     world: int = 1
     local_rank: int = 0
     group: object = None          # the group of the model's statistics (apart from DDP's)
+    objects: object = None        # a gloo group for Python objects (augmented graphs)
 
     @property
     def enabled(self) -> bool:
@@ -79,12 +80,22 @@ def init(device_name: str) -> tuple[Dist, torch.device]:
     if not dist.is_initialized():
         kw = {"device_id": device} if device.type == "cuda" else {}
         dist.init_process_group(backend, **kw)
-    return Dist(rank, world, local, dist.new_group(backend=backend)), device
+    group = dist.new_group(backend=backend)
+    objects = group if backend == "gloo" else dist.new_group(backend="gloo")
+    return Dist(rank, world, local, group, objects), device
 
 
 def close() -> None:
     if dist.is_initialized():
         dist.destroy_process_group()
+
+
+def gather_objects(obj, d: Dist) -> list:
+    """Every rank's `obj`, in rank order, on every rank (over gloo: host memory, also in
+    an NCCL run)."""
+    out = [None] * d.world
+    dist.all_gather_object(out, obj, group=d.objects)
+    return out
 
 
 def broadcast(obj, d: Dist):

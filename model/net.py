@@ -211,6 +211,7 @@ class EFGCN(nn.Module):
             raise ValueError(f"mode must be 'float' or 'qat', got {mode!r}")
         watch = observe and self.spec.zero_point == "messages"
         train = self.training
+        ties = []                          # the cross-rank sums (see _tie)
         # conv1 + pool1 over the 234-row message table
         c1 = self.convs[0]
         t = self.x0 @ c1.lin.weight.T + c1.lin.bias                       # [234, 16]
@@ -251,6 +252,7 @@ class EFGCN(nn.Module):
                     k = p.shape[1]
                     s = self.sync.sum(torch.cat([p.sum(0), (p * p).sum(0),
                                                  p.new_full((1,), float(p.shape[0]))]))
+                    ties.append(s)
                     cnt = float(s[-1].detach())
                     mean = s[:k] / max(cnt, 1.0)
                     var = s[k:2 * k] / max(cnt, 1.0) - mean * mean
@@ -267,10 +269,10 @@ class EFGCN(nn.Module):
                 codes[f"conv{layer}"] = x.detach()
         if observe:
             self.observed.fill_(True)
-        z = seg_max(x, b.up2, 16 * b.size, fill=0.0).reshape(b.size, -1)
+        z = seg_max(x, b.up2, 16 * b.size, fill=0.0).reshape(b.size, 16 * x.shape[1])
         if codes is not None:
             codes["z"] = z.detach()
-        return self.head(self.dropout(z))
+        return self._tie(self.head(self.dropout(z)), ties)
 
     def _observe_float(self, layer, x, msgs):
         with torch.no_grad():
@@ -360,7 +362,7 @@ class EFGCN(nn.Module):
         if observe:
             self.observed.fill_(True)
         hq = self.head_quant()
-        z = seg_max(q, b.up2, 16 * b.size, fill=float(hq["zp_in"])).reshape(b.size, -1)
+        z = seg_max(q, b.up2, 16 * b.size, fill=float(hq["zp_in"])).reshape(b.size, 16 * q.shape[1])
         if codes is not None:
             codes["z"] = z.detach()
         zc = self.dropout(z - hq["zp_in"])
@@ -368,7 +370,17 @@ class EFGCN(nn.Module):
             logits = zc.double() @ hq["w"].double().T + hq["b"].double()
         else:
             logits = zc @ hq["w"].T + hq["b"]
-        return (logits * (hq["s_w"] * hq["s_in"])).float()
+        return self._tie((logits * (hq["s_w"] * hq["s_in"])).float(), [])
+
+    def _tie(self, out: torch.Tensor, ties: list) -> torch.Tensor:
+        """A data-parallel rank whose share of a batch is empty (a last batch smaller than
+        the ranks) must still join every collective of the backward pass: its logits get
+        0 x (the cross-rank sums and every parameter), which changes no value and no
+        gradient but connects them all. One process: `out` itself."""
+        if self.sync is None or not self.training or not torch.is_grad_enabled():
+            return out
+        zero = sum(t.sum() for t in ties) + sum(q.sum() for q in self.parameters())
+        return out + 0.0 * zero
 
     def _requant(self, acc_nobias, lq) -> torch.Tensor:
         """max(zp, requantise(acc + b)) with exact integer arithmetic (monotone, so after max)."""

@@ -121,9 +121,25 @@ def _augmented_events(samples, sensor, flip, rotate_deg, seed) -> list:
     return [D.augment(s, sensor[0], sensor[1], rng, flip, rotate_deg) for s in samples]
 
 
-def _augmented_graphs(cfg, samples, labels, sensor, flip, rotate_deg, seed) -> GraphSet:
+def _augmented_graphs(cfg, samples, labels, sensor, flip, rotate_deg, seed,
+                      rank: int = 0, world: int = 1) -> GraphSet:
+    """The augmented graphs of `samples`; with `world` > 1 those of positions rank, rank +
+    world, ... only (every rank augments all samples with the one generator, so each sample
+    gets the augmentation one process gives it, and builds the graphs of its share)."""
     aug = _augmented_events(samples, sensor, flip, rotate_deg, seed)
+    if world > 1:
+        aug, labels = aug[rank::world], labels[rank::world]
     return build_graphs(cfg, aug, labels, keep_events=False)
+
+
+def _gather_shares(share: GraphSet, k: int, d: DD.Dist) -> GraphSet:
+    """The graphs of all k positions from every rank's share (positions r, r + world, ...):
+    graphs are built per sample, so they equal one process's build of all k."""
+    parts = DD.gather_objects(share, d)
+    pos = np.concatenate([np.arange(r, k, d.world) for r in range(d.world)])
+    where = np.empty(k, np.int64)
+    where[pos] = np.arange(k)
+    return GraphSet.concat(parts).batch(where)
 
 
 def _worker_init() -> None:
@@ -134,8 +150,10 @@ class AugmentedPool:
     """The training graphs: each epoch a fraction of the samples is re-augmented (its graph
     rebuilt with the golden rules); with workers, the next epoch's part is built meanwhile."""
 
-    def __init__(self, cfg, split: D.Split, base: GraphSet, tc: TrainConfig, flip: bool):
+    def __init__(self, cfg, split: D.Split, base: GraphSet, tc: TrainConfig, flip: bool,
+                 d: DD.Dist | None = None):
         self.cfg, self.split, self.tc, self.flip = cfg, split, tc, flip
+        self.d = d if d is not None and d.enabled else None      # ranks share the building
         self.graphs = base
         self.rng = np.random.default_rng(tc.seed + 7)
         self.pool = (cf.ProcessPoolExecutor(tc.workers, initializer=_worker_init)
@@ -149,6 +167,8 @@ class AugmentedPool:
         args = (self.cfg, [self.split.samples[i] for i in idx], self.split.labels[idx],
                 (self.cfg.sensor_w, self.cfg.sensor_h), self.flip, self.tc.rotate_deg,
                 self.tc.seed * 100_003 + epoch)
+        if self.d is not None:
+            args += (self.d.rank, self.d.world)
         return idx, args
 
     def refresh(self, epoch: int) -> None:
@@ -165,6 +185,8 @@ class AugmentedPool:
             new = fut.result()
             nidx, nargs = self._job(epoch + 1)                      # build the next meanwhile
             self.pending = (nidx, self.pool.submit(_augmented_graphs, *nargs))
+        if self.d is not None:
+            new = _gather_shares(new, len(idx), self.d)
         self._merge(idx, new)
 
     def _merge(self, idx, new: GraphSet) -> None:
@@ -185,14 +207,20 @@ class AugmentedPool:
         first = max([e for e, (idx, _) in enumerate(jobs) if len(idx) == len(self.split)],
                     default=0)                                    # a full refresh hides earlier
         latest = {}
-        for idx, (_, samples, _, sensor, flip, rot, seed) in jobs[first:]:
+        for idx, (_, samples, _, sensor, flip, rot, seed, *_) in jobs[first:]:
             for i, ev in zip(idx, _augmented_events(samples, sensor, flip, rot, seed)):
                 latest[int(i)] = ev
         if not latest:
             return
         idx = np.array(sorted(latest), np.int64)
-        new = build_graphs(self.cfg, [latest[i] for i in idx], self.split.labels[idx],
-                           keep_events=False)
+        if self.d is None:
+            new = build_graphs(self.cfg, [latest[i] for i in idx], self.split.labels[idx],
+                               keep_events=False)
+        else:                                   # each rank its share, as in refresh
+            mine = idx[self.d.rank::self.d.world]
+            new = _gather_shares(build_graphs(self.cfg, [latest[i] for i in mine],
+                                              self.split.labels[mine], keep_events=False),
+                                 len(idx), self.d)
         self._merge(idx, new)
 
     def close(self):
@@ -381,7 +409,7 @@ def _train(tc: TrainConfig, resume: bool, log, d: DD.Dist, device) -> dict:
             float_start = state["epoch"] + 1
         else:
             float_start, qat_start, in_qat = tc.epochs, state["epoch"] + 1, True
-    pool = AugmentedPool(cfg, train_split, train_g, tc, flip)
+    pool = AugmentedPool(cfg, train_split, train_g, tc, flip, d)
     if state is not None:
         pool.replay(len(metrics["epochs"]))
     elapsed0 = metrics.get("train_seconds", 0.0)

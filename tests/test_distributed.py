@@ -31,15 +31,17 @@ from efgcn.model.train import load_checkpoint, train
 FLOAT_RTOL = 1e-5       # measured: 2e-7 over 3 float epochs (15 Dec 2026 machine, CPU)
 QAT_RTOL = 2e-3         # measured: 3e-4
 TINY = S.SynthSpec(classes=("disc", "bar"), size=(10.0, 14.0), noise_hz=0.05)
+# 25 samples in batches of 8: the last batch has one, so rank 1's share of it is empty
 ARGS = dict(variant="s", epochs=3, qat_epochs=2, batch_size=8, lr=3e-3, calib_batches=2,
-            seed=1, progress=False)
+            max_train=25, seed=1, progress=False)
 
 
 def _cli_args(tc: TrainConfig) -> list[str]:
     return ["--root", tc.root, "--variant", tc.variant, "--epochs", str(tc.epochs),
             "--qat-epochs", str(tc.qat_epochs), "--batch-size", str(tc.batch_size),
             "--lr", str(tc.lr), "--calib-batches", str(tc.calib_batches),
-            "--seed", str(tc.seed), "--cache", tc.cache, "--out", tc.out, "--no-progress"]
+            "--seed", str(tc.seed), "--max-train", str(tc.max_train), "--cache", tc.cache,
+            "--out", tc.out, "--no-progress"]
 
 
 def _ranks(tc: TrainConfig, *extra, nproc=2, **kw):
@@ -127,4 +129,4 @@ def test_cuda_gives_the_cpu_results(single):
     _same_run(m, res)
     seconds = [r["seconds"] for r in m["epochs"]]
     print(f"CUDA ({torch.cuda.get_device_name()}): {sum(seconds) / len(seconds):.2f} s per "
-          f"epoch of {m['train_config']['max_train'] or 32} samples")
+          f"epoch of {tc.max_train} samples")
