@@ -71,6 +71,7 @@ class PoolTB(TB):
         self.write_cycles: list[int] = []
         self.cycle = 0
         dut.mem_rdata_i.value = 0
+        dut.close_ready_i.value = 0
         from efgcn_tb.tokens import PAUSE_RUN
         self.src = self.close = "none"
         self.held = PAUSE_RUN            # the longest close refusal a test makes
@@ -82,10 +83,9 @@ class PoolTB(TB):
         src = self.src if self.src in PAUSE_SHARE else "burst"   # EventsDriver's own kinds
         self.bound(stream_cycles(items, per_token, src, self.close) + self.held + 100 + extra,
                    f"{len(items)} stream items")
-        dut.close_ready_i.value = 0
 
-        self.src, self.close = src, close
     def start(self, src: str = "none", close: str = "none", with_feat: bool = True) -> None:
+        self.src, self.close = src, close
         self.drv = TokenDriver(self.dut, self.clk, pause=pauses(src, self.rng),
                                with_feat=with_feat)
         self.close_pause = pauses(close, self.rng)
@@ -337,8 +337,8 @@ async def pool_closes_and_resets(dut):
     is written before the handshake."""
     tb = PoolTB(dut)
     await tb.reset()
-    tb.held = 150
     stall = itertools.chain(itertools.repeat(True, 150), itertools.repeat(False))
+    tb.held = 150
     tb.drv = TokenDriver(tb.dut, tb.clk, with_feat=True)
     tb.close_pause = stall
     cocotb.start_soon(tb._memory())
@@ -403,10 +403,10 @@ class HalfTB(PoolTB):
         super().__init__(dut)
         self.ev_drv = EventsDriver(dut, self.clk, self.rst)
         self.beat_cycles: list[int] = []
+        cocotb.start_soon(self._watch_input())
         # the input waits for the NM clear or behind a refused close
         self.watch("s_axis", "s_axis_tvalid", "s_axis_tready",
                    lambda: 4 * (self.cfg.beta ** 2 // 2 + self.held + 8))
-        cocotb.start_soon(self._watch_input())
 
     async def _watch_input(self) -> None:
         while True:
@@ -415,8 +415,8 @@ class HalfTB(PoolTB):
             if self.dut.s_axis_tvalid.value == 1 and self.dut.s_axis_tready.value == 1:
                 self.beat_cycles.append(cycle_now())
 
-        self.src, self.close = src, close
     def start(self, src: str = "none", close: str = "none") -> None:
+        self.src, self.close = src, close
         self.ev_drv.set_pause(src, self.rng)
         self.close_pause = pauses(close, self.rng)
         cocotb.start_soon(self._memory())
@@ -424,10 +424,10 @@ class HalfTB(PoolTB):
     async def run_beats(self, words) -> None:
         st = beats_stimulus(self.cfg, words)
         feats = layers.conv1(self.qp.layers[0], self.qp.pol_code, st.events, st.slots)
+        self.expect(st.tokens, st.slots, feats)
         n_resets = int((st.tokens["kind"] == TOK_RESET).sum())
         self.stream_bound(list(words), 2 * self.cfg.ii,       # the async conv's cadence
                           extra=(n_resets + 1) * self.cfg.beta ** 2 // 2)
-        self.expect(st.tokens, st.slots, feats)
         await self.ev_drv.send_beats(words)
 
     async def finish(self, limit: int = 400_000) -> None:
@@ -474,8 +474,8 @@ async def half_bench(dut):
     tb = HalfTB(dut)
     await tb.reset()
     tb.start("none", "none")
-    tb.bound(cfg.beta ** 2 // 2 + 50 + 6 * 400 + 300 * 2 * cfg.ii + 100, "bench stream")
     cfg = tb.cfg
+    tb.bound(cfg.beta ** 2 // 2 + 50 + 6 * 400 + 300 * 2 * cfg.ii + 100, "bench stream")
     for _ in range(cfg.beta ** 2 // 2 + 50):          # past the power-up NM clear
         await FallingEdge(tb.clk)
     s = Stim(cfg)
@@ -573,6 +573,7 @@ def test_event_half(sim, config):
 @pytest.mark.parametrize("sim", SIMS)
 def test_u_maxpool_extra(sim, config):
     from efgcn_tb.runner import run
+    run("u_maxpool", test_module="test_u_maxpool", sim=sim, **sim_args(config))
 
 
 @pytest.mark.icarus
@@ -583,4 +584,3 @@ def test_u_maxpool_stuck_input():
     expect_stall(run, "s_tok", "s_tok_ready_o", wall_s=15, module="u_maxpool",
                  test_module="test_u_maxpool", sim="icarus", testcase="pool_random_slots",
                  build_dir=SIM_BUILD / "u_maxpool" / "icarus" / "stuck", **sim_args("tiny-32"))
-    run("u_maxpool", test_module="test_u_maxpool", sim=sim, **sim_args(config))
