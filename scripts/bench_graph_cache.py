@@ -29,6 +29,11 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "bench_graph_cache.json"
+# (train, test) recordings of the paper's Table 4 data sets as efgcn.model.data splits them:
+# N-Cars its published train/test folders (Sironi et al., CVPR 2018: 15,422 / 8,607),
+# N-Caltech101 every 5th file of a class as test (8,709 without BACKGROUND_Google),
+# CIFAR10-DVS every 10th (10,000)
+DATASETS = {"ncaltech101": (6967, 1742), "ncars": (15422, 8607), "cifar10dvs": (9000, 1000)}
 
 
 def log(msg: str) -> None:
@@ -93,6 +98,33 @@ def train_cost(cfg, split, graphs, batch: int, steps: int) -> dict:
             "augment_and_graph_ms_per_sample": round(1e3 * aug_s, 3)}
 
 
+def estimates(row: dict) -> list[dict]:
+    """Seconds per float and per QAT epoch of each data set for one process at the measured
+    per-sample cost: every training sample's step and (aug-refresh 1) its augmented graph,
+    and every test sample's prediction (the epoch's evaluation)."""
+    c = row["train_cost"]
+    aug, pred = c["augment_and_graph_ms_per_sample"], c["predict_ms_per_sample"]
+    out = []
+    for name, (n_train, n_test) in DATASETS.items():
+        f = n_train * (c["float_step_ms_per_sample"] + aug) + n_test * pred
+        q = n_train * (c["qat_step_ms_per_sample"] + aug) + n_test * pred
+        out.append({"dataset": name, "train": n_train, "test": n_test,
+                    "float_epoch_s": round(f / 1e3), "qat_epoch_s": round(q / 1e3),
+                    "run_100_50_h": round((100 * f + 50 * q) / 3.6e6, 1)})
+    return out
+
+
+def print_estimates(row: dict) -> None:
+    print(f"estimated time per epoch, one process, one thread, batch {row['train_cost']['batch_size']} "
+          f"({row['config']} costs of {row['events_per_recording']}-event synthetic samples, "
+          f"{row['measured']}):")
+    print("| data set | train / test | float epoch | QAT epoch | 100 + 50 epochs |\n"
+          "|---|---|---|---|---|")
+    for e in estimates(row):
+        print(f"| {e['dataset']} | {e['train']:,} / {e['test']:,} | {e['float_epoch_s'] / 60:.0f} min "
+              f"| {e['qat_epoch_s'] / 60:.0f} min | {e['run_100_50_h']} h |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recordings", type=int, default=192)
@@ -101,7 +133,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="scratch folder (default: a temporary one, removed)")
     ap.add_argument("--results", default=str(RESULTS))
     ap.add_argument("--note", default="", help="the machine and its load, for the row")
+    ap.add_argument("--table", action="store_true",
+                    help="only print the estimates from the last row of --results")
     a = ap.parse_args(argv)
+    if a.table:
+        try:
+            print_estimates(json.loads(Path(a.results).read_text())["rows"][-1])
+        except (OSError, ValueError, KeyError, IndexError) as exc:
+            print(f"bench_graph_cache: {a.results}: no measured row ({exc})", file=sys.stderr)
+            return 1
+        return 0
     if a.recordings < 2:
         print("bench_graph_cache: --recordings must be >= 2", file=sys.stderr)
         return 2
@@ -140,6 +181,8 @@ def main(argv=None) -> int:
         print(f"| {r['workers']} | {r['recordings_per_s']} | {r['events_per_s']:,} | "
               f"{r['seconds']} |")
     print("per sample (ms): " + ", ".join(f"{k} {v}" for k, v in cost.items()))
+    row["estimates"] = estimates(row)
+    print_estimates(row)
     path = Path(a.results)
     data = json.loads(path.read_text()) if path.exists() else {"rows": []}
     data["rows"] = [r for r in data["rows"] if r["measured"] != row["measured"]] + [row]
