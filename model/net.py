@@ -362,7 +362,8 @@ class EFGCN(nn.Module):
         if observe:
             self.observed.fill_(True)
         hq = self.head_quant()
-        z = seg_max(q, b.up2, 16 * b.size, fill=float(hq["zp_in"])).reshape(b.size, 16 * q.shape[1])
+        z = seg_max(q, b.up2, 16 * b.size, fill=float(hq["zp_in"]))
+        z = z.reshape(b.size, 16 * q.shape[1])
         if codes is not None:
             codes["z"] = z.detach()
         zc = self.dropout(z - hq["zp_in"])

@@ -115,14 +115,15 @@ def estimates(row: dict) -> list[dict]:
 
 
 def print_estimates(row: dict) -> None:
-    print(f"estimated time per epoch, one process, one thread, batch {row['train_cost']['batch_size']} "
-          f"({row['config']} costs of {row['events_per_recording']}-event synthetic samples, "
+    print(f"estimated time per epoch, one process, one thread, batch "
+          f"{row['train_cost']['batch_size']} ({row['config']} costs of {row['events_per_recording']}-event synthetic samples, "
           f"{row['measured']}):")
     print("| data set | train / test | float epoch | QAT epoch | 100 + 50 epochs |\n"
           "|---|---|---|---|---|")
     for e in estimates(row):
-        print(f"| {e['dataset']} | {e['train']:,} / {e['test']:,} | {e['float_epoch_s'] / 60:.0f} min "
-              f"| {e['qat_epoch_s'] / 60:.0f} min | {e['run_100_50_h']} h |")
+        print(f"| {e['dataset']} | {e['train']:,} / {e['test']:,} | "
+              f"{e['float_epoch_s'] / 60:.0f} min | {e['qat_epoch_s'] / 60:.0f} min | "
+              f"{e['run_100_50_h']} h |")
 
 
 def main(argv=None) -> int:

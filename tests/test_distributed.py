@@ -30,6 +30,7 @@ from efgcn.model.train import load_checkpoint, train
 
 FLOAT_RTOL = 1e-5       # measured: 2e-7 over 3 float epochs (15 Dec 2026 machine, CPU)
 QAT_RTOL = 2e-3         # measured: 3e-4
+GPU_FLOAT_RTOL = 1e-4   # CUDA against the CPU: chosen, not yet measured (no GPU so far)
 TINY = S.SynthSpec(classes=("disc", "bar"), size=(10.0, 14.0), noise_hz=0.05)
 # 25 samples in batches of 8: the last batch has one, so rank 1's share of it is empty
 ARGS = dict(variant="s", epochs=3, qat_epochs=2, batch_size=8, lr=3e-3, calib_batches=2,
@@ -61,12 +62,13 @@ def single(tmp_path_factory):
     return base, tc, train(tc, log=lambda *a: None)
 
 
-def _same_run(a: dict, b: dict) -> None:
+def _same_run(a: dict, b: dict, float_rtol: float = 0.0) -> None:
+    float_rtol = float_rtol or FLOAT_RTOL
     ea, eb = a["epochs"], b["epochs"]
     assert [(r["phase"], r["epoch"]) for r in ea] == [(r["phase"], r["epoch"]) for r in eb]
     for ra, rb in zip(ea, eb):
         if ra["phase"] == "float":
-            assert ra["loss"] == pytest.approx(rb["loss"], rel=FLOAT_RTOL), ra
+            assert ra["loss"] == pytest.approx(rb["loss"], rel=float_rtol), ra
             assert ra["train_acc"] == rb["train_acc"], ra
         else:
             assert ra["loss"] == pytest.approx(rb["loss"], rel=QAT_RTOL), ra
@@ -120,13 +122,19 @@ def test_distributed_run_resumes_exactly(single):
                     reason="no CUDA device on this machine: GPU training is not checked here")
 def test_cuda_gives_the_cpu_results(single):
     """Float training, QAT and evaluation on CUDA: the losses to float tolerance (CUDA's
-    kernels sum in another order: the tolerances of the ranks), the integer accuracy of the
-    exported bundle identical."""
-    base, tc, res = single
-    tcg = dataclasses.replace(tc, device="cuda", out=str(base / "cuda"))
-    m = train(tcg, log=lambda *a: None)
+    kernels sum in another order, its index_add backward with atomics), the integer
+    accuracy of the exported bundle identical. Dropout is off in both runs: CUDA's random
+    generator is not the CPU's, so the masks would differ as two seeds do.
+    Not yet run: no GPU was available when it was written (README, Training at scale)."""
+    base, tc, _ = single
+    cpu = train(dataclasses.replace(tc, dropout=0.0, out=str(base / "cpu-nodrop")),
+                log=lambda *a: None)
+    t0 = time.time()
+    m = train(dataclasses.replace(tc, dropout=0.0, device="cuda", out=str(base / "cuda")),
+              log=lambda *a: None)
     assert m["device"].startswith("cuda")
-    _same_run(m, res)
+    _same_run(m, cpu, float_rtol=GPU_FLOAT_RTOL)
     seconds = [r["seconds"] for r in m["epochs"]]
     print(f"CUDA ({torch.cuda.get_device_name()}): {sum(seconds) / len(seconds):.2f} s per "
-          f"epoch of {tc.max_train} samples")
+          f"epoch of {tc.max_train} samples (CPU {cpu['train_seconds']:.1f} s, CUDA "
+          f"{m['train_seconds']:.1f} s of training; run {time.time() - t0:.0f} s)")
