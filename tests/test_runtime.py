@@ -504,3 +504,21 @@ def test_board_selftest_needs_the_hwh_and_pynq(tmp_path, monkeypatch, capsys):
     assert main(["board", "selftest", "--bitfile", str(bit)]) == 1
     assert "efgcn board selftest needs pynq: pip install 'efgcn[board]'" in \
         capsys.readouterr().err
+
+
+def test_run_command_reports_a_board_error_in_one_line(tmp_path, monkeypatch, capsys):
+    """`efgcn run --backend pynq`: a DMA fault is a failed check (exit 1, one line), not an
+    internal error."""
+    from efgcn import runtime
+    from efgcn.cli import main
+    from efgcn.cli import run as run_cli
+    path = tmp_path / "s.evt"
+    E.write_events(path, stream(3), CFG.sensor_w, CFG.sensor_h)
+    monkeypatch.setattr(run_cli, "BACKEND_NEEDS", {})            # no pynq here: the fake
+    monkeypatch.setattr(runtime, "make_backend", lambda name, cfg, params, **kw: PynqBackend(
+        cfg, params, overlay=FakeOverlay(cfg, params, fault=("s2mm_error", 1, 1 << 6)),
+        allocate=_alloc))
+    assert main(["run", "--backend", "pynq", "--bitfile", "x.bit", "--config", "tiny-64",
+                 "--seed", "5", str(path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("efgcn: error: pynq: grid 1 of ") and "DMADecErr" in err[-1]

@@ -56,8 +56,12 @@ def _run(args) -> int:
         ev, _ = E.read_events(args.file, (cfg.sensor_w, cfg.sensor_h))
         pb.update()
         pb.set_description(f"backend {args.backend}", refresh=False)
-        rt = runtime.Runtime(cfg, params, runtime.make_backend(args.backend, cfg, params, **kw))
-        preds = rt.run(events=ev)
+        try:
+            rt = runtime.Runtime(cfg, params,
+                                 runtime.make_backend(args.backend, cfg, params, **kw))
+            preds = rt.run(events=ev)
+        except runtime.BoardError as e:           # a failed check on the board: exit 1
+            raise ValueError(str(e)) from None
         pb.update()
     reason = None if preds else no_prediction_reason(cfg, ev)
     if args.json:
