@@ -468,6 +468,7 @@ def test_board_selftest_passes_on_a_good_overlay(tmp_path, monkeypatch, capsys):
     assert re.search(r"throughput: \d+ beats in [\d.]+ s = [\d.]+ k beats/s", out)
     assert re.search(r"latency: one grid host to host, median [\d.]+ ms, max [\d.]+ ms over 3 "
                      r"runs", out)
+    assert "core ID and CONFIG match tiny-32, core clock 199.998 MHz (build_info.json)" in out
     assert out.rstrip().endswith("SELFTEST PASS")
     assert fakes[0].taken == n + 3                       # every grid went through S2MM
     assert main(["board", "selftest", "--bitfile", str(bit), "--repeats", "2", "--json"]) == 0

@@ -386,10 +386,13 @@ def test_report_options_are_ug835s(tmp_path):
     ("xilinx.com:ip:axi_dma:7.1", "xilinx.com:ip:axi_dma:7.2", "'xilinx.com:ip:axi_dma:7.2' not found"),
     ("proc_sys_reset_0/dcm_locked", "proc_sys_reset_0/dcm_lock", "has no pin 'dcm_lock'"),
     ("axi_dma_0/M_AXIS_MM2S]", "axi_dma_0/M_AXIS_MM2SS]", "has no interface 'M_AXIS_MM2SS'"),
+    # the core clock straight from pl_clk0: IOPLL / 8 is the nearest the PS can make
+    ("set efgcn_pl0_mhz 100", "set efgcn_pl0_mhz 200", "pl_clk0 is 187.498125 MHz, not 200 MHz"),
 ])
 def test_bd_misspellings_fail_the_dry_run(tmp_path, old, new, why):
     """Every IP VLNV, CONFIG.* parameter and pin of the block design is checked against
-    vivado/stubs/ip_catalog.txt: one misspelling and the stubbed build stops."""
+    vivado/stubs/ip_catalog.txt: one misspelling and the stubbed build stops. So does asking
+    the PS for the 200 MHz core clock directly."""
     r = make("prepare", tmp_path, "tiny-32", TOP_STUB="0" if HAVE_TOP else "1")
     assert r.returncode == 0, r.stderr
     bd = (VIVADO / "bd" / "efgcn_bd.tcl").read_text()

@@ -45,7 +45,9 @@ def _selftest(args) -> int:
         print(json.dumps({"bitfile": str(bit), "build_info": info, **report.as_dict()},
                          indent=2))
     else:
-        print(f"efgcn board selftest: {bit.name}, core ID and CONFIG match {cfg.name}")
+        clock = info.get("core_clock_mhz")
+        print(f"efgcn board selftest: {bit.name}, core ID and CONFIG match {cfg.name}"
+              + (f", core clock {float(clock):.3f} MHz (build_info.json)" if clock else ""))
         for line in board.format_report(report):
             print(line)
     if not report.passed:
