@@ -13,8 +13,12 @@ accelerator:
 * s_axis reaches the core (EVENTS_IN counts the beats, with source pauses);
 * m_axis_tkeep is all ones, and nothing is sent while the core sends nothing;
 * an aresetn pulse clears the core (EVENTS_IN back to 0).
-The real efgcn_top behind the wrapper is the subject of the top-level tests (issue 6) and
-of the Vivado flow (module reference, tests/test_vivado_flow.py).
+
+`core_stream` runs on a second build: the wrapper over the REAL efgcn_top (tiny-32, random
+parameters of seed 1), driven only through its ports by AXI bus models (cocotbext-axi):
+AXI-Lite master on s_axil, AXI-Stream source on s_axis, sink with back-pressure on m_axis.
+Every output grid (one TLAST frame) is compared beat for beat with the golden model, and the
+status counters are read over AXI-Lite (CTRL snapshot, LO/HI) and compared with golden.
 """
 from __future__ import annotations
 
@@ -110,6 +114,73 @@ async def registers_and_stream(dut):
     assert int(await axil.read_dword(4 * REG_EVENTS_IN)) == 0
 
 
+def core_stimulus(cfg) -> "np.ndarray":
+    """Two segments: DVS-like events over 1.5 windows, ADVANCE past their last period, RESET,
+    a shorter second burst, ADVANCE (every period closes; the RESET flushes one)."""
+    from efgcn import events as E
+    from efgcn.bench import synthetic_events
+    from efgcn.golden import packing
+    tw = cfg.time_window_us
+    ev = synthetic_events(cfg, 300, seed=11, rate_hz=300 / (1.5 * tw * 1e-6))
+    ev2 = synthetic_events(cfg, 80, seed=12, rate_hz=80 / (0.5 * tw * 1e-6))
+    ev = E.concat(ev, E.advance(int(ev["t"][-1]) + tw), E.reset(), ev2,
+                  E.advance(int(ev2["t"][-1]) + tw))
+    return packing.events_to_beats(ev, cfg.sensor_w, cfg.sensor_h)
+
+
+@cocotb.test()
+async def core_stream(dut):
+    """The wrapper over the real core: ID/CONFIG over AXI-Lite, a two-segment stream in, every
+    grid out beat for beat equal to golden, counters equal to golden, SLVERR on a read-only
+    write."""
+    import os
+
+    import numpy as np
+    from cocotb.triggers import with_timeout
+    from cocotbext.axi import AxiStreamBus, AxiStreamSink
+    from efgcn_tb.channels import golden_params
+
+    from efgcn import regmap
+    from efgcn.golden import pipeline
+    from efgcn.sim.native import golden_counters
+    cfg, qp = golden_params(os.environ["EFGCN_CONFIG"], int(os.environ["EFGCN_PARAMS_SEED"]))
+    beats = core_stimulus(cfg)
+    run = pipeline.run(cfg, qp, beats=beats)
+    want = run.output_beats()
+    assert len(want) >= 4, "the stimulus must produce grids"
+
+    axil, src = await start(dut)
+    sink = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis"), dut.aclk, dut.aresetn,
+                         reset_active_level=False)
+    sink.set_pause_generator(itertools.cycle([0, 0, 0, 1, 1]))   # S2MM back-pressure
+    await release(dut)
+    assert int(await axil.read_dword(4 * regmap.word("ID"))) == regmap.CORE_ID
+    ro = await axil.write(4 * regmap.word("ID"), b"\x00" * 4)   # read-only: SLVERR
+    assert ro.resp == 2, ro
+
+    src.set_pause_generator(itertools.cycle([0, 0, 1]))
+    for b in beats:
+        await src.send([int(b)])
+    got = []
+    for k in range(len(want)):
+        frame = await with_timeout(sink.recv(), 2, "ms")
+        got.append(np.frombuffer(bytes(frame.tdata), dtype="<u8"))
+        assert got[-1].shape == want[k].shape and np.array_equal(got[-1], want[k]), \
+            f"grid {k}: {len(got[-1])} beats, first difference at " \
+            f"{int(np.argmax(got[-1] != want[k])) if got[-1].shape == want[k].shape else '-'}"
+    await src.wait()
+    await ClockCycles(dut.aclk, 200)
+    assert sink.empty() and int(dut.m_axis_tvalid.value) == 0, "output beyond the golden grids"
+
+    await axil.write_dword(4 * regmap.word("CTRL"), 1 << regmap.CTRL_SNAPSHOT)
+    have = {}
+    for name in golden_counters(run):
+        lo = int(await axil.read_dword(4 * regmap.word(f"{name}_LO")))
+        hi = int(await axil.read_dword(4 * regmap.word(f"{name}_HI")))
+        have[name] = hi << 32 | lo
+    assert have == golden_counters(run), (have, golden_counters(run))
+
+
 # ----------------------------------------------------------------------------------------------
 
 HERE = Path(__file__).resolve().parent
@@ -124,7 +195,41 @@ def sim_args(config: str | None = None) -> dict:
             "toplevel": "efgcn_ip_wrap", "parameters": {}, "config": None}
 
 
+STUB_TESTS = "reset_synchroniser,registers_and_stream"
+
+
 @pytest.mark.parametrize("sim", ["verilator", pytest.param("icarus", marks=pytest.mark.icarus)])
 def test_efgcn_ip_wrap(sim):
     from efgcn_tb.runner import run
-    run("efgcn_ip_wrap", test_module="test_efgcn_ip_wrap", sim=sim, **sim_args())
+    run("efgcn_ip_wrap", test_module="test_efgcn_ip_wrap", sim=sim, testcase=STUB_TESTS,
+        **sim_args())
+
+
+def core_args(config: str = "tiny-32", seed: int = 1) -> dict:
+    """The wrapper over the real efgcn_top: generated packages of random_params(cfg, seed),
+    efgcn_top's closure, efgcn_axil_regs, the wrapper; the weight files in the build dir
+    (efgcn_top reads conv<l>_w.mem by name from the working directory)."""
+    import shutil
+
+    from efgcn_tb.channels import gen_dir, gen_sources
+    from efgcn_tb.runner import SIM_BUILD
+
+    from efgcn.hw import rtl_files
+    bdir = SIM_BUILD / "efgcn_ip_wrap" / "verilator" / f"core-{config}.seed{seed}"
+    bdir.mkdir(parents=True, exist_ok=True)
+    srcs = rtl_files.file_list("efgcn_top", gen_sources(config, seed)[:2])
+    for i in range(2, 6):
+        shutil.copyfile(gen_dir(config, seed) / f"conv{i}_w.mem", bdir / f"conv{i}_w.mem")
+    return {"sources": [*srcs, ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv",
+                        ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"],
+            "toplevel": "efgcn_ip_wrap", "config": config, "build_dir": bdir,
+            # ports only (the test touches nothing inside): faster to build and to run
+            "build_args": ["--no-public-flat-rw", "--public-depth", "1"],
+            "extra_env": {"EFGCN_PARAMS_SEED": str(seed)}}
+
+
+def test_efgcn_ip_wrap_core():
+    """The Verilog-2001 wrapper with the real core behind it (Verilator, tiny-32)."""
+    from efgcn_tb.runner import run
+    run("efgcn_ip_wrap", test_module="test_efgcn_ip_wrap", sim="verilator",
+        testcase="core_stream", **core_args())
