@@ -379,6 +379,15 @@ def test_report_options_are_ug835s(tmp_path):
                           "-file u.rpt\n").returncode == 0
 
 
+@pytest.fixture(scope="module")
+def prepared_tiny(tmp_path_factory):
+    """One `make prepare` of tiny-32 (generated sources, config.tcl), copied by each test."""
+    root = tmp_path_factory.mktemp("prepared")
+    r = make("prepare", root, "tiny-32", TOP_STUB="0" if HAVE_TOP else "1")
+    assert r.returncode == 0, r.stderr
+    return root / "tiny-32"
+
+
 @pytest.mark.parametrize("old,new,why", [
     ("CONFIG.c_include_sg {0}", "CONFIG.c_include_sgg {0}", "no parameter 'CONFIG.c_include_sgg'"),
     ("CONFIG.USE_LOCKED {true}", "CONFIG.USE_LOCK {true}", "no parameter 'CONFIG.USE_LOCK'"),
@@ -389,18 +398,19 @@ def test_report_options_are_ug835s(tmp_path):
     # the core clock straight from pl_clk0: IOPLL / 8 is the nearest the PS can make
     ("set efgcn_pl0_mhz 100", "set efgcn_pl0_mhz 200", "pl_clk0 is 187.498125 MHz, not 200 MHz"),
 ])
-def test_bd_misspellings_fail_the_dry_run(tmp_path, old, new, why):
+def test_bd_misspellings_fail_the_dry_run(tmp_path, prepared_tiny, old, new, why):
     """Every IP VLNV, CONFIG.* parameter and pin of the block design is checked against
     vivado/stubs/ip_catalog.txt: one misspelling and the stubbed build stops. So does asking
     the PS for the 200 MHz core clock directly."""
-    r = make("prepare", tmp_path, "tiny-32", TOP_STUB="0" if HAVE_TOP else "1")
-    assert r.returncode == 0, r.stderr
     bd = (VIVADO / "bd" / "efgcn_bd.tcl").read_text()
     assert bd.count(old) == 1, old
     vdir = tmp_path / "vivado"
     shutil.copytree(VIVADO, vdir, ignore=shutil.ignore_patterns("build"))
     (vdir / "bd" / "efgcn_bd.tcl").write_text(bd.replace(old, new))
-    build = tmp_path / "tiny-32"
+    build = tmp_path / "build"
+    shutil.copytree(prepared_tiny, build, symlinks=True)
+    cfg = (build / "config.tcl").read_text().replace(str(prepared_tiny), str(build))
+    (build / "config.tcl").write_text(cfg)
     r = subprocess.run([str(vdir / "stubs" / "vivado"), "-mode", "batch", "-source",
                         str(vdir / "build.tcl"), "-tclargs", "-config_tcl",
                         str(build / "config.tcl")], cwd=build, capture_output=True, text=True,
