@@ -51,6 +51,9 @@ class Config:
     # Schedule options beyond the paper (README "Beyond the paper"); results are bit-exact.
     skip_empty: bool = False       # sync convs skip vertices that do not exist (1 cycle each)
     overlap: bool = False          # conv3/conv4/conv5 start on rows their producer finished
+    # issue 18: inside a present vertex only the neighbour offsets that carry a message are
+    # swept (implies skip_empty's 1 cycle per absent vertex); suffix -sparse
+    skip_offsets: bool = False
     clock_hz: int = 200_000_000
     tick_bits: int = 12            # bits of the tick stored in the neighbourhood matrix
     fifo_depth: int = 1024         # input event FIFO
@@ -243,6 +246,12 @@ class Config:
     def events_per_second(self) -> float:
         return self.clock_hz / self.ii
 
+    @property
+    def skip_level(self) -> int:
+        """u_sync_conv SKIP (efgcn_cfg_pkg::SKIP_EMPTY): 0 dense sweeps (paper), 1 absent
+        vertices cost 1 cycle (-skip), 2 and absent neighbour offsets are not swept (-sparse)."""
+        return 2 if self.skip_offsets else int(self.skip_empty)
+
     # ---- numerics ----------------------------------------------------------------------
     def acc_bits(self, layer: int) -> int:
         """Signed accumulator width that cannot overflow: |bias| < 2^31, |w| <= 255 and every
@@ -279,8 +288,10 @@ class Config:
                 ("sensor", f"{self.sensor_w} x {self.sensor_h}"),
                 ("bits per layer", "-".join(map(str, self.bits))),
                 ("II", f"{self.ii} cycles/event = {self.events_per_second / 1e6:.2f} M events/s"),
-                ("schedule", ", ".join(n for n, on in (("skip empty vertices", self.skip_empty),
-                                                       ("row overlap", self.overlap)) if on)
+                ("schedule", ", ".join(n for n, on in (
+                    ("skip empty vertices", self.skip_empty or self.skip_offsets),
+                    ("skip absent neighbour offsets", self.skip_offsets),
+                    ("row overlap", self.overlap)) if on)
                  or "dense sweeps, one layer after the other (paper)"),
                 ("clock", f"{self.clock_hz / 1e6:g} MHz"),
                 ("tick", f"{float(self.tick_us):g} us"),
@@ -353,8 +364,8 @@ PRESETS["tiny-64"] = Config(name="tiny-64", dims=(16, 8, 8, 16, 16), beta=64,
                             fifo_depth=32)
 
 _CUSTOM = re.compile(r"^(?P<v>[sbl])-(?P<beta>\d+)-(?P<tw>\d+)ms(-(?P<bits>[678])bit)?(-m(?P<m>\d+))?$")
-# Schedule suffixes, accepted after any configuration name: -ii<N>, -skip, -overlap.
-_SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<overlap>overlap))$")
+# Schedule suffixes, accepted after any configuration name: -ii<N>, -skip, -sparse, -overlap.
+_SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<sparse>sparse)|(?P<overlap>overlap))$")
 
 
 # Modifiers of any preset, before the schedule suffixes: -<b>bit, -m<k>, -m<k2>.<k3>.<k4>.<k5>.
@@ -377,8 +388,9 @@ def _modified_preset(base: str, name: str) -> Config:
 
 def get_config(name: str, allow_overload: bool = False) -> Config:
     """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way,
-    either followed by schedule suffixes `-ii<N>`, `-skip`, `-overlap` (e.g. `tiny-32-ii4`,
-    `b-128-100ms-skip-overlap`). Raises ConfigError for a configuration the RTL cannot build
+    either followed by schedule suffixes `-ii<N>`, `-skip`, `-sparse`, `-overlap` (e.g.
+    `tiny-32-ii4`, `b-128-100ms-skip-overlap`, `b-128-100ms-sparse-overlap`). Raises
+    ConfigError for a configuration the RTL cannot build
     or whose sync convs cannot keep up (`allow_overload=True` accepts the latter; see
     `Config.overloads()`). Any other preset takes the same `-<b>bit` and `-m<k>` (or
     `-m<k2>.<k3>.<k4>.<k5>`, one m per sync conv) before the suffixes: `tiny-64-6bit`."""
@@ -387,7 +399,8 @@ def get_config(name: str, allow_overload: bool = False) -> Config:
         if mt["ii"]:
             sched.setdefault("ii", int(mt["ii"]))
         else:
-            sched.setdefault("skip_empty" if mt["skip"] else "overlap", True)
+            sched.setdefault("skip_empty" if mt["skip"] else
+                             "skip_offsets" if mt["sparse"] else "overlap", True)
         base = base[:mt.start()]
     if base in PRESETS:
         cfg = PRESETS[base]

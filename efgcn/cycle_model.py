@@ -9,6 +9,10 @@ busy cycles the RTL tests assert exactly (tb/cocotb/test_u_sync_conv.py, test_ef
 
 * a channel with vertices, paper schedule: 9·dim/m·SIZE² + 9 cycles, whatever it holds;
 * a channel with vertices, ``-skip``: #absent + 9·dim/m·#present + 9;
+* a channel with vertices, ``-sparse``: #absent + dim/m·Σ(1 + needed offsets) + 9 over the
+  present vertices (`sweep_items`; an offset is needed when its adjacency bit of either
+  channel is set). This needs each channel's adjacency, so only `grid_timing` (a finished
+  record) models it; the streaming observer raises ValueError;
 * an empty channel: EMPTY_CHANNEL_CYCLES (the sweep is skipped, rtl/sv/u_sync_conv.sv).
 
 A layer starts a channel when its input is complete and it has finished the previous one; a
@@ -26,7 +30,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from efgcn.config import Config
+import numpy as np
+
+from efgcn.config import ADJ_SELF_BIT, Config
 
 # Busy cycles of a sync conv on a channel without any vertex (u_sync_conv EMPTY_BUSY: the
 # sweep is skipped, done and close only; test_u_sync_conv conv_empty_channels asserts it).
@@ -46,11 +52,28 @@ class GridTiming:
         return self.done_cycle - self.close_cycle
 
 
-def channel_busy(cfg: Config, layer: int, present: int) -> int:
-    """Busy cycles of sync conv `layer` (2..5) on one channel with `present` vertices."""
+def sweep_items(adj) -> int:
+    """-sparse: sweep items per output group of a channel, Σ over present vertices of 1 (the
+    centre) + the offsets k != 4 whose adjacency bit k (this channel) or 9 + k (the previous
+    one) is set."""
+    a = np.asarray(adj, dtype=np.int64)
+    both = (a | (a >> 9)) & 0x1EF                  # bits 0..8 without the centre (bit 4)
+    offs = np.zeros(a.shape, np.int64)
+    for k in range(9):
+        offs += (both >> k) & 1
+    return int(np.where(a & (1 << ADJ_SELF_BIT), 1 + offs, 0).sum())
+
+
+def channel_busy(cfg: Config, layer: int, present: int, items: int | None = None) -> int:
+    """Busy cycles of sync conv `layer` (2..5) on one channel with `present` vertices
+    (`items`: its `sweep_items`, needed for -sparse)."""
     if present == 0:
         return EMPTY_CHANNEL_CYCLES
     per_vertex = cfg.cycles_per_vertex(layer)
+    if cfg.skip_offsets:
+        if items is None:
+            raise ValueError(f"{cfg.name}: -sparse busy needs the channel's sweep items")
+        return (cfg.size(layer) ** 2 - present) + per_vertex // 9 * items + 9
     if cfg.skip_empty:
         return (cfg.size(layer) ** 2 - present) + per_vertex * present + 9
     return per_vertex * cfg.size(layer) ** 2 + 9
@@ -60,10 +83,13 @@ class LatencyModel:
     """Observer of the golden model's synchronous half (pool1 / pool2 channels in the order the
     golden model forms them); collects one `GridTiming` per output grid in `timings`."""
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: Config, items: bool = False):
         if cfg.overlap:
-            raise ValueError(f"{cfg.name}: the cycle model covers the paper and -skip "
+            raise ValueError(f"{cfg.name}: the cycle model covers the paper, -skip and -sparse "
                              "schedules, not -overlap (measure it with the RTL: efgcn sim)")
+        if cfg.skip_offsets and not items:
+            raise ValueError(f"{cfg.name}: -sparse needs each channel's adjacency; the "
+                             "streaming observer has only vertex counts (use grid_timing)")
         self.cfg = cfg
         self.dt2 = cfg.delta_t_cycles(2)
         self.beats = 2 * cfg.dim(5)
@@ -79,21 +105,24 @@ class LatencyModel:
     def _close_cycle(self, c: int) -> int:
         return (c - self.base + 1) * self.dt2
 
-    def _run(self, layer: int, ready: int, present: int) -> int:
-        self.free[layer] = max(ready, self.free[layer]) + channel_busy(self.cfg, layer, present)
+    def _run(self, layer: int, ready: int, present: int, items: int | None) -> int:
+        self.free[layer] = max(ready, self.free[layer]) + channel_busy(self.cfg, layer, present,
+                                                                        items)
         return self.free[layer]
 
-    def pool1(self, seg: int, c: int, present: int) -> None:
+    # conv3's input (conv2's records) and conv5's (conv4's) carry their producer's adjacency,
+    # so one item count serves both convs of a pair
+    def pool1(self, seg: int, c: int, present: int, items: int | None = None) -> None:
         if seg != self._seg:
             self._start(seg, c)
-        done2 = self._run(2, self._close_cycle(c), present)
-        self.fin3[c] = self._run(3, done2, present)
+        done2 = self._run(2, self._close_cycle(c), present, items)
+        self.fin3[c] = self._run(3, done2, present, items)
 
-    def pool2(self, seg: int, i: int, present: int) -> None:
+    def pool2(self, seg: int, i: int, present: int, items: int | None = None) -> None:
         ready = self.fin3.pop(2 * i + 1)
         self.fin3.pop(2 * i, None)
-        done4 = self._run(4, ready, present)
-        self.fin5[i] = self._run(5, done4, present)
+        done4 = self._run(4, ready, present, items)
+        self.fin5[i] = self._run(5, done4, present, items)
         f = self.cfg.p_out
         if (i + 1) % f == 0 and all(j in self.fin5 for j in range(i + 1 - f, i + 1)):
             done = max(self.fin5.pop(j) for j in range(i + 1 - f, i + 1)) + self.beats
@@ -106,9 +135,9 @@ class LatencyModel:
             self._start(seg, c)
         cpo = self.cfg.ticks_per_output // 4
         for j in range(c, c + cpo):
-            self.pool1(seg, j, 0)
+            self.pool1(seg, j, 0, 0)
             if j % 2:
-                self.pool2(seg, j // 2, 0)
+                self.pool2(seg, j // 2, 0, 0)
         first = self.timings.pop()
         self.timings.append(dataclasses.replace(first, count=periods))
         shift = (periods - 1) * cpo * self.dt2
@@ -121,12 +150,13 @@ class LatencyModel:
 def grid_timing(cfg: Config, pool1, pool2) -> list[GridTiming]:
     """Per output grid, from a finished `efgcn.golden.pipeline.run(...)` record's `pool1` and
     `pool2` channels (each with `seg`, `index`, `exists`), one entry per grid."""
-    model = LatencyModel(cfg)
+    model = LatencyModel(cfg, items=True)
     p2 = {(c.seg, c.index): c for c in pool2}
     for c in pool1:
-        model.pool1(c.seg, c.index, int(c.exists.sum()))
+        model.pool1(c.seg, c.index, int(c.exists.sum()), sweep_items(c.adj))
         if c.index % 2 and (c.seg, c.index // 2) in p2:
-            model.pool2(c.seg, c.index // 2, int(p2[(c.seg, c.index // 2)].exists.sum()))
+            q = p2[(c.seg, c.index // 2)]
+            model.pool2(c.seg, c.index // 2, int(q.exists.sum()), sweep_items(q.adj))
     return model.timings
 
 

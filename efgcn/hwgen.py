@@ -67,7 +67,8 @@ def package_text(cfg: Config) -> str:
         f"  parameter int SENSOR_H = {cfg.sensor_h};",
         f"  parameter int TICK_BITS = {cfg.tick_bits};",
         f"  parameter int II = {cfg.ii};",
-        f"  parameter bit SKIP_EMPTY = 1'b{int(cfg.skip_empty)};",
+        # u_sync_conv SKIP: 0 paper, 1 -skip (absent vertices), 2 -sparse (and absent offsets)
+        f"  parameter int SKIP_EMPTY = {cfg.skip_level};",
         f"  parameter bit OVERLAP = 1'b{int(cfg.overlap)};",
         f"  parameter int FIFO_DEPTH = {cfg.fifo_depth};",
         f"  parameter int N_SLOTS = {N_SLOTS};",

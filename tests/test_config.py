@@ -110,6 +110,9 @@ def test_schedule_suffixes_follow_any_name():
     t = get_config("tiny-32-ii4")
     assert (t.ii, t.skip_empty, t.overlap, t.dims) == (4, False, False, get_config("tiny-32").dims)
     assert get_config("b-128-100ms").ii == 15 and not get_config("b-128-100ms").skip_empty
+    sp = get_config("b-128-100ms-sparse-overlap")
+    assert (sp.skip_offsets, sp.skip_empty, sp.overlap, sp.skip_level) == (True, False, True, 2)
+    assert (get_config("tiny-32-skip").skip_level, get_config("tiny-32").skip_level) == (1, 0)
     with pytest.raises(ValueError, match="ii must be"):
         get_config("tiny-32-ii1")
     with pytest.raises(KeyError):

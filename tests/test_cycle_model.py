@@ -115,3 +115,19 @@ def test_streaming_observer_equals_the_record_replay():
     replayed = [(t.seg, t.period, t.latency_cycles) for t in cm.grid_timing(cfg, r.pool1, r.pool2)]
     assert streamed == replayed
     assert len(streamed) == len(r.grids)
+
+
+def test_sparse_busy_counts_the_needed_offsets():
+    """-sparse (u_sync_conv SKIP = 2): #absent + dim/m·Σ(1 + needed offsets) + 9. Vertex A has
+    bit 0 (dx = dy = -1, this channel), 17 (offset k = 8 of the previous channel) and 13 (the
+    previous channel's centre: no offset of its own): 1 + 2 items; vertex B only itself: 1."""
+    cfg = get_config("b-128-100ms-sparse")
+    adj = np.zeros((32, 32), np.int64)
+    adj[3, 5] = (1 << 4) | (1 << 0) | (1 << 17) | (1 << 13)
+    adj[9, 9] = 1 << 4
+    assert cm.sweep_items(adj) == 4
+    assert cm.channel_busy(cfg, 2, 2, cm.sweep_items(adj)) == (1024 - 2) + 32 * 4 + 9
+    with pytest.raises(ValueError, match="sweep items"):
+        cm.channel_busy(cfg, 2, 2)
+    with pytest.raises(ValueError, match="grid_timing"):
+        cm.LatencyModel(cfg)

@@ -40,6 +40,18 @@
 // with SKIP = 0. Back-pressure freezes stage 1 and the memory holds its read data (rd_o
 // low), so the decision is held with it. (Timing: memory read data -> read address in one
 // cycle, through the 3-block output mux of feature_mem.)
+// SKIP = 2 (config suffix -sparse): as SKIP = 1, and inside a present vertex only the
+// offsets that carry a message are issued: per output group the centre (e = 0, always: the
+// self loop), then each e = 1..8 whose adjacency bit k or 9 + k is set (an offset with
+// neither bit gives two gated-off messages, so dropping it is exact). The centre read of
+// (v, 0, 0) brings the adjacency; the cycle after, stage 0 jumps from the counters' (v, 0, 1)
+// to the first needed offset (a priority encoder on that word, or on adj_q later), to the
+// next group's centre, or to the next vertex. le (last item of a group) is then "no needed
+// offset after this one", for a centre item set at stage 1 from the word. busy_o per channel
+// is exactly #absent + DIM/M * sum over present vertices of (1 + #needed offsets) + 9; a
+// vertex with all 8 neighbours present costs 9*DIM/M, as before, so the dense worst case and
+// the real-time budget are unchanged. (Timing: memory read data -> priority encoder ->
+// read address in one cycle.)
 //
 // Weights: $readmemh(WFILE) straight into the ROM (efgcn.hwgen.weight_rom_text): DIM/M words,
 // one per output group g, neuron g*M + i's line at [LW*i +: LW], LW = 9K + 32, K = IN_DIM + 3;
@@ -87,7 +99,8 @@ module u_sync_conv #(
   parameter logic [17:0] POS     = 18'd0,        // POSn: 9-bit code of |d| = 0, 1
   parameter logic [17:0] DTC     = 18'd0,        // DTCn: 9-bit code of dt = 0, 1
   parameter              WFILE   = "conv2_w.mem",
-  parameter bit          SKIP    = 1'b0,         // 1: absent vertices cost 1 cycle (see above)
+  parameter int          SKIP    = 0,            // 1: absent vertices cost 1 cycle; 2: and
+                                                 // absent offsets are not swept (see above)
   parameter bit          OVERLAP = 1'b0          // 1: issue only on complete input rows
 ) (
   input  wire logic                              clk_i,
@@ -138,6 +151,8 @@ module u_sync_conv #(
   localparam logic signed [9:0] ZPI  = 10'(ZP_IN);
   localparam logic [BITS-1:0]   ZPO  = BITS'(ZP);
   localparam logic [1:0] S_IDLE = 2'd0, S_SWEEP = 2'd1, S_DRAIN = 2'd2, S_CLOSE = 2'd3;
+  localparam bit SKIP_V = (SKIP >= 1);           // absent vertices: 1 cycle
+  localparam bit SKIP_E = (SKIP >= 2);           // absent offsets: not issued
 
   initial begin
     if (G < 2 || (G & (G - 1)) != 0)
@@ -148,6 +163,8 @@ module u_sync_conv #(
       $fatal(1, "u_sync_conv: BITS_IN %0d and BITS %0d must be in 1..8 (%m)", BITS_IN, BITS);
     if (ZP_IN < 0 || ZP_IN >= (1 << BITS_IN) || ZP < 0 || ZP >= (1 << BITS))
       $fatal(1, "u_sync_conv: zero points %0d, %0d outside their codes (%m)", ZP_IN, ZP);
+    if (SKIP < 0 || SKIP > 2)
+      $fatal(1, "u_sync_conv: SKIP must be 0, 1 or 2, got %0d (%m)", SKIP);
     if (POS[8:0] != 9'd0 || DTC[8:0] != 9'd0)
       $fatal(1, "u_sync_conv: the code of a zero difference must be 0 (%m)");
   end
@@ -170,27 +187,67 @@ module u_sync_conv #(
   logic [LG-1:0] xi, yi;
   logic [GW-1:0] gi;
   logic [3:0]    ei;
-  logic          skip_v, skip_end, rows_ok;
+  logic          skip_v, skip_end, rows_ok, adv_v, le_i;
+  // SKIP = 2: offsets e = 1..8 of the current vertex that carry a message (need_c), from the
+  // centre word at stage 1 (the cycle after its read) or adj_q (held from it)
+  logic [17:0]   adj_q, adjc;
+  logic [8:1]    need_c, need_ge, need_gt;
+  logic [3:0]    e_first;
+  logic          fe1;
+
+  function automatic logic [8:1] need_of(input logic [17:0] adj);
+    for (int e = 1; e <= 8; e++) begin
+      int k;
+      k = (e <= 4) ? e - 1 : e;                  // e -> adjacency bit k (see k0 below)
+      need_of[e] = adj[4] && (adj[k] || adj[9 + k]);
+    end
+  endfunction
+
+  assign adjc   = (v_q[1] && fe1) ? rd_cur_i[17:0] : adj_q;
+  assign need_c = need_of(adjc);
+
+  always_comb begin
+    for (int e = 1; e <= 8; e++) begin
+      need_ge[e] = need_c[e] && (4'(e) >= e_q);
+      need_gt[e] = need_c[e] && (4'(e) > ei);
+    end
+    e_first = 4'd8;                              // lowest set bit of need_ge (if any)
+    for (int e = 8; e >= 1; e--) if (need_ge[e]) e_first = 4'(e);
+  end
 
   always_comb begin
     xi = x_q;
     yi = y_q;
     gi = g_q;
     ei = e_q;
-    if (skip_v) begin
+    adv_v = skip_v;
+    if (SKIP_E && !skip_v && e_q != 4'd0) begin  // jump to the next needed offset
+      if (need_ge != '0) begin
+        ei = e_first;
+      end else if (g_q != GMAX) begin
+        gi = g_q + GW'(1);
+        ei = '0;
+      end else begin
+        adv_v = 1'b1;
+      end
+    end
+    if (adv_v) begin
       xi = x_q + LG'(1);
       yi = (x_q == XMAX) ? y_q + LG'(1) : y_q;
       gi = '0;
       ei = '0;
     end
   end
-  assign skip_end   = skip_v && (x_q == XMAX) && (y_q == XMAX);   // the last vertex absent
+  // the last item of its group: e = 8, or (SKIP = 2) no needed offset after it (a centre
+  // item is decided at stage 1, from its word)
+  assign le_i       = SKIP_E ? (ei != 4'd0 && need_gt == '0) : (ei == 4'd8);
+  assign skip_end   = adv_v && (x_q == XMAX) && (y_q == XMAX);    // past the last vertex
 
   assign en         = !out_v_q || out_ready_i;
   // OVERLAP: rows yi-1..yi+1 of the input channel complete (min(yi + 2, G) rows)
   assign rows_ok    = !OVERLAP || (in_rows_i >= ((yi == XMAX) ? RW'(G) : RW'(yi) + RW'(2)));
   assign issue      = (state_q == S_SWEEP) && en && !skip_end && rows_ok;
-  assign last_issue = (ei == 4'd8) && (gi == GMAX) && (xi == XMAX) && (yi == XMAX);
+  assign last_issue = le_i && (gi == GMAX) && (xi == XMAX) && (yi == XMAX);
   assign pipe_empty = (v_q == '0) && !out_v_q;
 
   // offset e -> adjacency bit k (0..8) of the same channel; dx = k%3 - 1, dy = k/3 - 1
@@ -267,11 +324,11 @@ module u_sync_conv #(
           if (xi == XMAX) y_q <= yi + LG'(1);
         end
       end
-    end else if (skip_v && en) begin           // skipped, but (v+1, 0, 0) not issued yet
-      x_q <= xi;                               // (rows gating): stage 1 moves on, so keep
-      y_q <= yi;                               // the skip in the counters
-      g_q <= '0;
-      e_q <= '0;
+    end else if ((skip_v || SKIP_E) && en) begin  // skipped, but the next item not issued
+      x_q <= xi;                               // yet (rows gating): stage 1 moves on, so
+      y_q <= yi;                               // keep the skip in the counters
+      g_q <= gi;
+      e_q <= ei;
     end
   end
 
@@ -285,7 +342,7 @@ module u_sync_conv #(
   // ---- stage 1: memory data -> gate bits and input terms ------------------------------------
   logic [3:0]    k1;
   logic [1:0]    kx1, ky1;
-  logic          oob1, fe1, le1, lg1;
+  logic          oob1, le1, lg1;
   logic [GW-1:0] g1;
   logic [AW-1:0] a1;
 
@@ -301,19 +358,20 @@ module u_sync_conv #(
       ky1  <= ky0;
       oob1 <= oob0;
       fe1  <= (ei == 4'd0);
-      le1  <= (ei == 4'd8);
+      le1  <= le_i;
       lg1  <= (gi == GMAX);
       g1   <= gi;
       a1   <= {yi, xi};
     end
   end
 
-  logic [17:0]    adj_q, adj1;
-  logic           va1, vb1;
+  logic [17:0]    adj1;
+  logic           va1, vb1, le1x;
   logic [9*K-1:0] ina1, inb1;
 
   assign adj1 = fe1 ? rd_cur_i[17:0] : adj_q;
-  assign skip_v = SKIP && v_q[1] && fe1 && (g1 == '0) && !rd_cur_i[4];
+  assign skip_v = SKIP_V && v_q[1] && fe1 && (g1 == '0) && !rd_cur_i[4];
+  assign le1x   = (SKIP_E && fe1) ? (need_of(adj1) == '0) : le1;
   assign va1  = adj1[4] && adj1[5'(k1)];
   assign vb1  = adj1[4] && adj1[5'd9 + 5'(k1)];
 
@@ -430,7 +488,7 @@ module u_sync_conv #(
       va_p  <= {va_p[3:0], va1};
       vb_p  <= {vb_p[3:0], vb1};
       fe_p  <= {fe_p[3:0], fe1};
-      le_p  <= {le_p[3:0], le1};
+      le_p  <= {le_p[3:0], le1x};
       lg_p  <= {lg_p[3:0], lg1};
       a_p   <= {a_p[4*AW-1:0], a1};
       adj_p <= {adj_p[4*18-1:0], adj1};
@@ -501,7 +559,7 @@ module u_sync_conv #(
   logic [RW-1:0] rows_q;
   logic          out_eor_q, vend6, rend6, rows_now, rows_hs;
 
-  assign vend6    = (le6 && lg6) || (SKIP && fe6 && !adj6[4]);
+  assign vend6    = (le6 && lg6) || (SKIP_V && fe6 && !adj6[4]);
   assign rend6    = en && v_q[6] && vend6 && (a6[LG-1:0] == XMAX);
   assign rows_now = rend6 && !adj6[4];
   assign rows_hs  = out_v_q && out_ready_i && out_eor_q;

@@ -11,6 +11,8 @@ results still exact). Sweep cost: busy_o lasts exactly 9*DIM/M*G^2 + PIPE_OVERHE
 for a channel with at least one vertex and EMPTY_BUSY for an empty one (every schedule;
 conv_empty_channels: empty channels between full ones); for an instance with SKIP = 1 (4th tuple field; efgcn_cfg_pkg::SKIP_EMPTY, suffix -skip)
 exactly #absent + 9*DIM/M*#present + PIPE_OVERHEAD, counted from each channel's contents;
+with SKIP = 2 (-sparse) #absent + DIM/M*sum(1 + needed offsets) + PIPE_OVERHEAD over present
+vertices (an offset is needed when its adjacency bit of either channel is set);
 conv_skip_edges adds channels that stress the skip path (only the first / only the last
 vertex present, a checkerboard, alternating rows). Instances with overlap = 1 (5th field)
 have OVERLAP on the feature_mem and the conv: conv_overlap_rows makes the TB a slow
@@ -52,7 +54,7 @@ class Conv:
     def __init__(self, tb: "ConvTB", idx: int, config: str, layer: int, m: int, skip: int,
                  overlap: int, seed: int):
         self.tb, self.i, self.config, self.layer, self.m = tb, idx, config, layer, m
-        self.skip, self.overlap = bool(skip), bool(overlap)
+        self.skip, self.overlap = int(skip), bool(overlap)
         dut = tb.dut
         self.sig = lambda n: getattr(dut, f"{n}_{idx}")
         self.cfg, self.qp = golden_params(config, seed)
@@ -148,7 +150,13 @@ class Conv:
             return EMPTY_BUSY
         if not self.skip:
             return self.sweep + PIPE_OVERHEAD
-        return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
+        if self.skip == 1:
+            return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
+        adj = np.asarray(ch.adj).astype(np.int64)
+        both = (adj | (adj >> 9)) & 0x1FF                      # bit k: offset k in either channel
+        offs = sum(((both >> k) & 1) for k in range(9) if k != 4)
+        items = np.where(adj & SELF_BIT, 1 + offs, 0).sum()
+        return (self.g ** 2 - present) + self.cpv // 9 * int(items) + PIPE_OVERHEAD
 
     def expect(self, chans, golden_out=None):
         from efgcn.golden.layers import sync_conv
@@ -428,7 +436,8 @@ RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.
              "u_sync_conv.sv"]
 
 # (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
-# divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep
+# divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep,
+# skip = 2: -sparse (absent neighbour offsets too)
 SETS = {
     "all": [("tiny-32", 2, 1), ("tiny-32", 3, 2), ("tiny-32", 4, 4), ("tiny-32", 5, 8),
             ("tiny-64", 2, 2), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-64", 4, 2),
@@ -436,10 +445,13 @@ SETS = {
             ("tiny-32-6bit", 2, 8), ("tiny-32-6bit", 5, 1),
             ("tiny-32", 2, 1, 1), ("tiny-32", 3, 4, 1), ("tiny-64", 4, 2, 1),
             ("tiny-64", 5, 8, 1), ("tiny-32-6bit", 3, 1, 1),
-            ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
-    "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1)],
+            ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
+            ("tiny-32", 2, 1, 2), ("tiny-32", 3, 8, 2), ("tiny-64", 5, 8, 2),
+            ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1)],
+    "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
+                ("tiny-64", 4, 2, 2, 1)],
     "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32-6bit", 4, 4),
-              ("tiny-32", 3, 2, 1, 1)],
+              ("tiny-32", 3, 2, 1, 1), ("tiny-32", 4, 2, 2, 1)],
 }
 
 
@@ -449,7 +461,7 @@ def instances(spec: str) -> list[tuple[str, int, int, int]]:
     if spec in SETS:
         return [(*t, 0, 0, 0)[:5] for t in SETS[spec]]
     cfg = make_config(spec)
-    return [(spec, lyr, cfg.m(lyr), int(cfg.skip_empty), int(cfg.overlap and lyr > 2))
+    return [(spec, lyr, cfg.m(lyr), cfg.skip_level, int(cfg.overlap and lyr > 2))
             for lyr in (2, 3, 4, 5)]
 
 
@@ -501,7 +513,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed:
     .BITS_IN({cfg.bits[layer - 2]}), .BITS({cfg.bits[layer - 1]}), .M({m}),
     .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),
     .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), .POS(18'h{_packed(lp.pos_code, 9):05x}),
-    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP(1'b{skip}),
+    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP({skip}),
     .OVERLAP(1'b{ov})) u_conv_{i} (
     .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
