@@ -310,21 +310,22 @@ def test_bd_pins_must_exist_on_the_wrapper(tmp_path):
     assert "has no interface 's_axi_ctrl'" in r.stdout + r.stderr
 
 
-def test_update_release_is_accepted(tmp_path):
-    """2024.1.2 is a 2024.1 update release (same IP versions): the pin accepts it."""
-    r = make("stub-bitstream", tmp_path, "tiny-32", {"EFGCN_STUB_VERSION": PIN + ".2"})
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    assert f"Vivado {PIN}.2 (pinned {PIN})" in r.stdout
-
-
-def _tcl(tmp_path, script: str):
+def _tcl(tmp_path, script: str, env: dict | None = None):
     """Run a Tcl snippet with the Vivado stubs, common.tcl and the block-design procs."""
     f = tmp_path / "snippet.tcl"
     f.write_text(f"source {VIVADO / 'common.tcl'}\nsource {VIVADO / 'bd' / 'efgcn_bd.tcl'}\n"
                  + script)
     return subprocess.run(["tclsh", str(VIVADO / "stubs" / "stub_shell.tcl"), str(f)],
                           capture_output=True, text=True, timeout=60, cwd=tmp_path,
-                          env={**os.environ, "EFGCN_STUB_LOG": str(tmp_path / "calls.jsonl")})
+                          env={**os.environ, "EFGCN_STUB_LOG": str(tmp_path / "calls.jsonl"),
+                               **(env or {})})
+
+
+def test_update_release_is_accepted(tmp_path):
+    """2024.1.2 is a 2024.1 update release (same IP versions): the pin accepts it (the
+    full-flow gate test refuses 2023.2 and 2024.10)."""
+    r = _tcl(tmp_path, f"efgcn_check_version {PIN}\n", {"EFGCN_STUB_VERSION": PIN + ".2"})
+    assert r.returncode == 0 and f"Vivado {PIN}.2 (pinned {PIN})" in r.stdout, r.stderr
 
 
 PS = ('set ps [create_bd_cell -type ip -vlnv xilinx.com:ip:zynq_ultra_ps_e:3.5 ps]\n'
