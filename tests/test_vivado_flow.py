@@ -392,8 +392,10 @@ def prepared_tiny(tmp_path_factory):
 @pytest.mark.parametrize("old,new,why", [
     ("CONFIG.c_include_sg {0}", "CONFIG.c_include_sgg {0}", "no parameter 'CONFIG.c_include_sgg'"),
     ("CONFIG.USE_LOCKED {true}", "CONFIG.USE_LOCK {true}", "no parameter 'CONFIG.USE_LOCK'"),
-    ("CONFIG.PSU__USE__IRQ0 {1}", "CONFIG.PSU__USE_IRQ0 {1}", "no parameter 'CONFIG.PSU__USE_IRQ0'"),
-    ("xilinx.com:ip:axi_dma:7.1", "xilinx.com:ip:axi_dma:7.2", "'xilinx.com:ip:axi_dma:7.2' not found"),
+    ("CONFIG.PSU__USE__IRQ0 {1}", "CONFIG.PSU__USE_IRQ0 {1}",
+     "no parameter 'CONFIG.PSU__USE_IRQ0'"),
+    ("xilinx.com:ip:axi_dma:7.1", "xilinx.com:ip:axi_dma:7.2",
+     "'xilinx.com:ip:axi_dma:7.2' not found"),
     ("proc_sys_reset_0/dcm_locked", "proc_sys_reset_0/dcm_lock", "has no pin 'dcm_lock'"),
     ("axi_dma_0/M_AXIS_MM2S]", "axi_dma_0/M_AXIS_MM2SS]", "has no interface 'M_AXIS_MM2SS'"),
     # the core clock straight from pl_clk0: IOPLL / 8 is the nearest the PS can make
