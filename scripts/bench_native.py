@@ -4,7 +4,7 @@ on one b-128-100ms stream in one run (efgcn.sim.speed does the work).
 
     python scripts/bench_native.py [--config b-128-100ms] [--events 1500] [--windows 0.26]
                                    [--variants 0,3,6] [--passes N] [--no-cocotb]
-                                   [--out out/bench_native.json]
+                                   [--out docs/results/bench_native.json]
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def main() -> None:
     p.add_argument("--passes", type=int, default=1,
                    help="run every variant this many times, interleaved (builds are cached)")
     p.add_argument("--no-cocotb", action="store_true")
-    p.add_argument("--out", default="out/bench_native.json")
+    p.add_argument("--out", default="docs/results/bench_native.json")
     a = p.parse_args()
     variants = speed.VARIANTS if a.variants is None else \
         tuple(speed.VARIANTS[int(i)] for i in a.variants.split(","))
@@ -31,7 +31,7 @@ def main() -> None:
                           passes=a.passes)
     print(speed.table(res))
     if res.get("ratio_best_native_to_cocotb"):
-        print(f"best native ({res['best_native']}) / cocotb: "
+        print(f"best native ({res['best_native']}) / cocotb, per CPU second: "
               f"{res['ratio_best_native_to_cocotb']:.1f}x")
 
 

@@ -37,17 +37,22 @@ class CocotbRun:
     wall_s: float                    # the simulation (cocotb test) alone
     build_s: float
     registers: dict[str, int]
+    cpu_s: float = 0.0               # CPU seconds of the simulator process (start-up included)
 
     @property
     def cycles_per_s(self) -> float:
         return self.cycles / max(self.wall_s, 1e-9)
+
+    @property
+    def cycles_per_cpu_s(self) -> float:
+        return self.cycles / max(self.cpu_s, 1e-9)
 
 
 def run_cocotb(cfg, params, beats, max_cycles: int | None = None) -> CocotbRun:
     from cocotb_tools.check_results import get_results
     from cocotb_tools.runner import get_runner
 
-    from efgcn.sim.native import cycle_limit, registers_from_words
+    from efgcn.sim.native import child_cpu_s, cycle_limit, registers_from_words
     beats = np.asarray(beats, dtype=np.uint64)
     hw = hw_sources(cfg, params)
     setup_verilator()
@@ -77,19 +82,21 @@ def run_cocotb(cfg, params, beats, max_cycles: int | None = None) -> CocotbRun:
                "EFGCN_COCOTB_BURST": str(2 * cfg.dim(5)),
                "EFGCN_COCOTB_LIMIT": str(max_cycles or cycle_limit(cfg, beats))}
         results = bdir / "results.xml"
+        c0 = child_cpu_s()
         try:
             runner.test(test_module="efgcn.sim.cocotb_path", hdl_toplevel="efgcn_top",
                         build_dir=bdir, test_dir=bdir, results_xml=str(results),
                         extra_env=env, timescale=("1ns", "1ps"))
         except SystemExit:
             pass
+        cpu = child_cpu_s() - c0
         n_tests, n_failed = get_results(results)
         if n_tests == 0 or n_failed or not stats.is_file():
             raise SimError(f"cocotb stream of {cfg.name} failed ({results})")
         st = json.loads(stats.read_text())
         arr = np.load(out).astype(np.uint64)
     return CocotbRun(list(arr.reshape(-1, 2 * cfg.dim(5))), int(st["cycles"]), float(st["wall_s"]),
-                     build_s, registers_from_words(st["registers"]))
+                     build_s, registers_from_words(st["registers"]), cpu)
 
 
 # ---- inside the simulator --------------------------------------------------------------------

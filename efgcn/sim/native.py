@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import resource
 import subprocess
 import tempfile
 import time
@@ -49,6 +50,7 @@ class NativeRun:
                                       # counters whole), read over AXI-Lite at the end
     cycles: int                       # simulated cycles (reset excluded)
     wall_s: float                     # wall seconds of the simulation process
+    cpu_s: float                      # its CPU seconds (user + system): load-independent
     build: NativeBuild
     pace: str
     stats: dict                       # the harness's counters.json
@@ -56,6 +58,10 @@ class NativeRun:
     @property
     def cycles_per_s(self) -> float:
         return self.cycles / max(self.wall_s, 1e-9)
+
+    @property
+    def cycles_per_cpu_s(self) -> float:
+        return self.cycles / max(self.cpu_s, 1e-9)
 
 
 def cycle_limit(cfg, beats: np.ndarray, pace="max") -> int:
@@ -124,19 +130,26 @@ def run(cfg, params, beats, *, pace="max", stall: tuple[int, int] | None = None,
         if stall:
             n, m = stall
             cmd += ["--stall", f"{int(n)}:{int(m)}"]
-        t0 = time.time()
+        t0, c0 = time.time(), child_cpu_s()
         res = subprocess.run(cmd, cwd=nb.folder, capture_output=True, text=True)   # weights here
-        wall = time.time() - t0
+        wall, cpu = time.time() - t0, child_cpu_s() - c0
         if res.returncode:
             msg = " ".join(res.stderr.split()) or f"exit status {res.returncode}"
             raise SimError(f"native simulation of {cfg.name} failed: {msg}")
-        return _read_back(cfg, out, nb, wall, str(pace))
+        return _read_back(cfg, out, nb, wall, cpu, str(pace))
     finally:
         if tmp is not None:
             tmp.cleanup()
 
 
-def _read_back(cfg, out: Path, nb: NativeBuild, wall: float, pace: str) -> NativeRun:
+def child_cpu_s() -> float:
+    """CPU seconds of this process's finished children (the harness runs as one)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _read_back(cfg, out: Path, nb: NativeBuild, wall: float, cpu: float,
+               pace: str) -> NativeRun:
     stats = json.loads((out / "counters.json").read_text())
     beats_out = np.fromfile(out / "out_beats.u64", dtype="<u8").astype(np.uint64)
     gc = np.fromfile(out / "grid_cycles.u64", dtype="<u8").astype(np.uint64).reshape(-1, 2)
@@ -149,7 +162,7 @@ def _read_back(cfg, out: Path, nb: NativeBuild, wall: float, pace: str) -> Nativ
                      grid_first=gc[:, 0].astype(np.int64), grid_last=gc[:, 1].astype(np.int64),
                      registers=registers_from_words(stats["registers"]),
                      cycles=int(stats["cycles"]),
-                     wall_s=wall, build=nb, pace=pace, stats=stats)
+                     wall_s=wall, cpu_s=cpu, build=nb, pace=pace, stats=stats)
 
 
 def registers_from_words(words: dict[str, int]) -> dict[str, int]:
@@ -273,3 +286,24 @@ def grid_timing(cfg, beats, res: NativeRun) -> list[GridTiming]:
                        f"{len(cb)} output periods")
     return [GridTiming(s, k, b, int(res.accept_cycles[b]), int(f), int(last))
             for (s, k, b), f, last in zip(cb, res.grid_first, res.grid_last)]
+
+
+# ---- per-layer load --------------------------------------------------------------------------
+def layer_busy(cfg, golden_run) -> dict[tuple[int, int], dict[int, int]]:
+    """Per output period (segment, period): for each sync conv layer 2..5 the largest busy
+    cycles it spends on one of the period's channels, from the golden record's vertex
+    counts by efgcn.cycle_model.channel_busy (the exact per-channel count the RTL tests
+    assert; with -overlap the same sweep, but its busy window opens on the producer's rows).
+    Compare with cfg.delta_t_cycles(layer): above it, the layer falls behind real time."""
+    from efgcn.cycle_model import channel_busy, sweep_items
+    cpo = cfg.ticks_per_output // 4                 # pool1 channels per output period
+    out: dict[tuple[int, int], dict[int, int]] = {}
+    for chans, per, layers in ((golden_run.pool1, cpo, (2, 3)),
+                               (golden_run.pool2, cpo // 2, (4, 5))):
+        for c in chans:
+            n = int(np.count_nonzero(c.exists))
+            items = sweep_items(c.adj) if cfg.skip_offsets else None
+            d = out.setdefault((int(c.seg), int(c.index) // per), {k: 0 for k in (2, 3, 4, 5)})
+            for k in layers:
+                d[k] = max(d[k], channel_busy(cfg, k, n, items))
+    return out

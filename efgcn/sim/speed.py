@@ -2,9 +2,11 @@
 one stream, in one run (scripts/bench_native.py is the command line).
 
 Every run is also compared with the golden model beat for beat (a fast wrong simulation is
-no figure). Cycles/s = simulated cycles / wall seconds of the simulation process alone
-(build excluded, reported separately). The machine's load is not controlled: compare the
-figures of one run with each other (the ratios), not across runs.
+no figure). Cycles/s = simulated cycles / seconds of the simulation process alone (build
+excluded, reported separately), both per wall second and per CPU second of that process
+(the CPU figure is what one core gives; the wall figure also pays for a loaded machine).
+The machine's load is not controlled: compare the figures of one run with each other (the
+ratios to cocotb on the same stream), not across runs.
 """
 from __future__ import annotations
 
@@ -15,9 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from efgcn.sim.build import QUICK_FLAGS
+
 # (name, Verilator flags): each adds to or changes the one before it; no variant traces
 # (no --trace: tracing is off in every build).
 VARIANTS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("quick (tests)", QUICK_FLAGS),
     ("plain", ()),
     ("-O3", ("-O3",)),
     ("-O3 x-fast", ("-O3", "--x-assign", "fast", "--x-initial", "fast")),
@@ -69,7 +74,10 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
     expected = list(gold.output_beats())
     res = {"config": config, "events": events, "windows": windows, "beats": int(len(beats)),
            "grids": len(expected), "started": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-           "verilator": B.verilator_version(), "native": [], "cocotb": None}
+           "verilator": B.verilator_version(), "native": [], "cocotb": None,
+           "measured": f"{time.strftime('%Y-%m-%d')}, python scripts/bench_native.py "
+                       f"--config {config} --events {events} --windows {windows}"
+                       f"{'' if cocotb else ' --no-cocotb'} ({load_note()} at the start)"}
     hw = B.hw_sources(cfg, qp)
 
     def save():
@@ -85,38 +93,48 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
         r = native.run(cfg, qp, beats, native_build=nb)
         diffs = native.compare_beats(expected, r.bursts)
         row = {"variant": name, "flags": list(flags), "build_s": nb.build_s, "cached": nb.cached,
-               "cycles": r.cycles, "wall_s": r.wall_s, "cycles_per_s": r.cycles_per_s,
+               "cycles": r.cycles, "wall_s": r.wall_s, "cpu_s": r.cpu_s,
+               "cycles_per_s": r.cycles_per_s, "cycles_per_cpu_s": r.cycles_per_cpu_s,
                "bit_exact": not diffs, "load": load_note()}
         res["native"].append(row)
-        log(f"[bench_native] {name}: {r.cycles:,} cycles in {r.wall_s:.1f} s = "
-            f"{r.cycles_per_s:,.0f} cycles/s, {'bit-exact' if not diffs else diffs[0]}")
+        log(f"[bench_native] {name}: {r.cycles:,} cycles in {r.wall_s:.1f} s wall, "
+            f"{r.cpu_s:.1f} s CPU = {r.cycles_per_s:,.0f} cycles/s wall, "
+            f"{r.cycles_per_cpu_s:,.0f} per CPU s, {'bit-exact' if not diffs else diffs[0]}")
         save()
     if cocotb:
         from efgcn.sim.cocotb_path import run_cocotb
         log(f"[bench_native] cocotb: building and running ({load_note()})")
         c = run_cocotb(cfg, qp, beats)
         diffs = native.compare_beats(expected, c.bursts)
-        res["cocotb"] = {"cycles": c.cycles, "wall_s": c.wall_s, "cycles_per_s": c.cycles_per_s,
+        res["cocotb"] = {"cycles": c.cycles, "wall_s": c.wall_s, "cpu_s": c.cpu_s,
+                         "cycles_per_s": c.cycles_per_s, "cycles_per_cpu_s": c.cycles_per_cpu_s,
                          "build_s": c.build_s, "bit_exact": not diffs, "load": load_note()}
-        best = max(res["native"], key=lambda r: r["cycles_per_s"] if r["bit_exact"] else 0)
+        for r in res["native"]:                       # same stream, same run
+            r["ratio_to_cocotb"] = r["cycles_per_s"] / c.cycles_per_s
+            r["ratio_to_cocotb_cpu"] = r["cycles_per_cpu_s"] / c.cycles_per_cpu_s
+        best = max(res["native"], key=lambda r: r["cycles_per_cpu_s"] if r["bit_exact"] else 0)
         res["best_native"] = best["variant"]
-        res["ratio_best_native_to_cocotb"] = best["cycles_per_s"] / c.cycles_per_s
-        log(f"[bench_native] cocotb: {c.cycles:,} cycles in {c.wall_s:.1f} s = "
-            f"{c.cycles_per_s:,.0f} cycles/s; best native ({best['variant']}) / cocotb = "
-            f"{res['ratio_best_native_to_cocotb']:.1f}x")
+        res["ratio_best_native_to_cocotb"] = best["ratio_to_cocotb_cpu"]
+        log(f"[bench_native] cocotb: {c.cycles:,} cycles in {c.wall_s:.1f} s wall = "
+            f"{c.cycles_per_s:,.0f} cycles/s, {c.cycles_per_cpu_s:,.0f} per CPU s (start-up "
+            f"included); best native ({best['variant']}) / cocotb = "
+            f"{res['ratio_best_native_to_cocotb']:.1f}x per CPU s")
     save()
     return res
 
 
 def table(res: dict) -> str:
-    rows = ["| path | flags | build [s] | cycles | wall [s] | cycles/s | exact |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| path | flags | build [s] | cycles | wall [s] | CPU [s] | cycles/s wall | "
+            "cycles/CPU s | vs cocotb (CPU) | exact |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["native"]:
+        ratio = f"{r['ratio_to_cocotb_cpu']:.1f}x" if "ratio_to_cocotb_cpu" in r else "-"
         rows.append(f"| native | {r['variant']} | {r['build_s']:.0f} | {r['cycles']:,} | "
-                    f"{r['wall_s']:.1f} | {r['cycles_per_s']:,.0f} | {r['bit_exact']} |")
+                    f"{r['wall_s']:.1f} | {r.get('cpu_s', 0):.1f} | {r['cycles_per_s']:,.0f} | "
+                    f"{r.get('cycles_per_cpu_s', 0):,.0f} | {ratio} | {r['bit_exact']} |")
     c = res.get("cocotb")
     if c:
-        rows.append(f"| cocotb | {' '.join(c.get('flags', [])) or 'test_efgcn_top FAST_ARGS'} | "
-                    f"{c['build_s']:.0f} | {c['cycles']:,} | {c['wall_s']:.1f} | "
-                    f"{c['cycles_per_s']:,.0f} | {c['bit_exact']} |")
+        rows.append(f"| cocotb | efgcn.sim.cocotb_path COCOTB_FLAGS | {c['build_s']:.0f} | "
+                    f"{c['cycles']:,} | {c['wall_s']:.1f} | {c.get('cpu_s', 0):.1f} | "
+                    f"{c['cycles_per_s']:,.0f} | {c.get('cycles_per_cpu_s', 0):,.0f} | 1.0x | "
+                    f"{c['bit_exact']} |")
     return "\n".join(rows)
