@@ -1,17 +1,9 @@
 #!/usr/bin/env python3
-"""Entry point of efgcn_tb.bench_event_half (see its docstring; --help). It runs from tb/cocotb, as
-`make sim` runs the tests: the benchmark tests are in the modules' test files, which cocotb
-imports by name there."""
-import subprocess
+"""Entry point of efgcn_tb.bench_event_half (see its docstring; --help), run from tb/cocotb
+(efgcn_tb.runner.main_in_tb_dir: the benchmark tests are in the modules' test files)."""
 import sys
-from pathlib import Path
 
-from efgcn_tb.runner import TB_DIR
+from efgcn_tb.runner import main_in_tb_dir
 
-argv = sys.argv[1:]
-for i, arg in enumerate(argv):                    # --out is relative to the caller's folder
-    if arg.startswith("--out="):
-        argv[i] = "--out=" + str(Path(arg[6:]).resolve())
-    elif i and argv[i - 1] == "--out":
-        argv[i] = str(Path(arg).resolve())
-sys.exit(subprocess.call([sys.executable, "-m", "efgcn_tb.bench_event_half", *argv], cwd=TB_DIR))
+if __name__ == "__main__":
+    sys.exit(main_in_tb_dir("efgcn_tb.bench_event_half", sys.argv[1:]))

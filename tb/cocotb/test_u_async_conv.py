@@ -31,9 +31,11 @@ from cocotb.triggers import FallingEdge, ReadOnly
 
 from efgcn_tb.clock import TB
 from efgcn_tb.scoreboard import Scoreboard
-from efgcn_tb.tokens import (DIRECTED, PAUSE_RUN, TOK_CLOSE, TOK_EVENT, TOK_RESET, Gap,
-                             Token, TokenDriver, TokenMonitor, beats_stimulus, golden_stimulus,
-                             pauses, random_events, random_slots, stream_cycles, token_list)
+from efgcn_tb.directed import DIRECTED, beats_stimulus
+from efgcn_tb.pauses import PAUSE_RUN, pauses
+from efgcn_tb.token_stimulus import golden_stimulus, random_events, random_slots, token_list
+from efgcn_tb.tokens import (Gap, TOK_CLOSE, TOK_EVENT, TOK_RESET, Token, TokenDriver, TokenMonitor,
+                             stream_cycles)
 from efgcn_tb.variants import DEFAULT, VARIANTS, generated_sources, make_params, variant
 
 from efgcn.config import N_SLOTS
@@ -166,7 +168,7 @@ async def conv_golden_stream(dut, sink: str):
 @cocotb.test
 @cocotb.parametrize(stream=list(DIRECTED))
 async def conv_directed_stream(dut, stream: str):
-    """The shared directed streams (efgcn_tb.tokens.DIRECTED: borders and corners, repeated
+    """The shared directed streams (efgcn_tb.directed.DIRECTED: borders and corners, repeated
     pixel, dt 0..5 and beyond, max-rate burst, idle gaps, ADVANCE-only, RESET mid-stream,
     timestamp and tick wrap) through the golden input stage and edge generation, then conv1."""
     tb = ConvTB(dut)

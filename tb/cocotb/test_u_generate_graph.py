@@ -4,7 +4,7 @@ Harness: input beats come from `efgcn_tb.events_driver.EventsDriver` (cocotbext-
 AxiStreamSource, one 64-bit word per beat, optional pause patterns); the token output goes
 through the shared `efgcn_tb.tokens.TokenMonitor` (cocotb-bus BusMonitor: drives `tok_ready`
 with random stalls when asked, checks the valid/ready rule) into the in-order `Scoreboard`.
-Directed streams are the shared `efgcn_tb.tokens.DIRECTED` ones (conv1 and pool1 use them
+Directed streams are the shared `efgcn_tb.directed.DIRECTED` ones (conv1 and pool1 use them
 too). The expected stream is the golden model's, for the very same beat words:
 `efgcn.golden.stream.normalise_beats(cfg, beats).tokens`
 with the slot words of `efgcn.golden.graph.edge_slots` (`packing.slot_words`); ticks are
@@ -31,8 +31,9 @@ from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge
 from efgcn_tb.clock import TB
 from efgcn_tb.events_driver import EventsDriver, pause_pattern
 from efgcn_tb.scoreboard import Scoreboard
-from efgcn_tb.tokens import (DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET, PAUSE_RUN,
-                             Stim, TokenMonitor, cycle_now, inverse, word)
+from efgcn_tb.directed import DIRECTED, K_ADVANCE, K_BAD, K_EVENT, K_RESET, Stim, inverse, word
+from efgcn_tb.pauses import PAUSE_RUN
+from efgcn_tb.tokens import TokenMonitor, cycle_now
 
 DEFAULT_CONFIG = "tiny-32"
 Token = namedtuple("Token", "kind x y tick p slots")
@@ -41,7 +42,7 @@ OUT_DEPTH = 8      # u_gg_edges output FIFO
 FRONT_REGS = 3     # u_gg_normalise pipeline registers (IN, S2, S3)
 
 
-# ---- stimulus (shared with the conv1 and pool1 tests: efgcn_tb.tokens) ----------------------
+# ---- stimulus (shared with the conv1 and pool1 tests: efgcn_tb.directed) --------------------
 _inverse = inverse
 
 
@@ -288,7 +289,7 @@ async def random_stream(dut, src: str, sink: str):
 @cocotb.test
 async def borders_corners(dut):
     """Every border pixel and the 4x4 block at each corner: clipping, no toroidal wrap.
-    Stream: efgcn_tb.tokens.DIRECTED["borders"]."""
+    Stream: efgcn_tb.directed.DIRECTED["borders"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["borders"](tb.cfg, tb.rng), sink="random")
@@ -298,7 +299,7 @@ async def borders_corners(dut):
 @cocotb.test
 async def repeated_pixel(dut):
     """Many events at one pixel: duplicates (slot 14, dt 0), tick by tick, a neighbour.
-    Stream: efgcn_tb.tokens.DIRECTED["repeat"]."""
+    Stream: efgcn_tb.directed.DIRECTED["repeat"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["repeat"](tb.cfg, tb.rng), sink="random")
@@ -308,7 +309,7 @@ async def repeated_pixel(dut):
 @cocotb.test
 async def dt_sweep(dut):
     """Every slot offset at tick differences 0..5 and 2^TICK_BITS + 0..3 (aliasing limit).
-    Stream: efgcn_tb.tokens.DIRECTED["dt_sweep"]."""
+    Stream: efgcn_tb.directed.DIRECTED["dt_sweep"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["dt_sweep"](tb.cfg, tb.rng), sink="random")
@@ -395,7 +396,7 @@ async def cadence(dut):
 @cocotb.test
 async def idle_gaps(dut):
     """Idle gaps on the input (bursty pauses), time gaps of channels and output periods.
-    Stream: efgcn_tb.tokens.DIRECTED["idle_gaps"]."""
+    Stream: efgcn_tb.directed.DIRECTED["idle_gaps"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["idle_gaps"](tb.cfg, tb.rng), src="bursty", sink="random")
@@ -405,7 +406,7 @@ async def idle_gaps(dut):
 @cocotb.test
 async def advance_only(dut):
     """ADVANCE beats without events (CLOSE per channel passed), RESET flushes, unstarted RESET.
-    Stream: efgcn_tb.tokens.DIRECTED["advance"]."""
+    Stream: efgcn_tb.directed.DIRECTED["advance"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["advance"](tb.cfg, tb.rng), sink="random")
@@ -461,7 +462,7 @@ async def rst_mid_stream(dut):
 @cocotb.test
 async def ts_wrap(dut):
     """Timestamps across 2^32 (BACKWARDS before the wrap), ticks across 2^TICK_BITS.
-    Stream: efgcn_tb.tokens.DIRECTED["ts_wrap"]."""
+    Stream: efgcn_tb.directed.DIRECTED["ts_wrap"]."""
     tb = GGTB(dut)
     await tb.start()
     await tb.run(DIRECTED["ts_wrap"](tb.cfg, tb.rng), sink="random")

@@ -30,9 +30,10 @@ from cocotb.types import LogicArray
 from efgcn_tb.clock import TB
 from efgcn_tb.events_driver import EventsDriver
 from efgcn_tb.scoreboard import Scoreboard
-from efgcn_tb.tokens import (DIRECTED, TOK_CLOSE, TOK_EVENT, TOK_RESET, Token,
-                             TokenDriver, beats_stimulus, cycle_now, golden_stimulus, pauses,
-                             random_events, random_slots, token_list)
+from efgcn_tb.directed import DIRECTED, beats_stimulus
+from efgcn_tb.pauses import pauses
+from efgcn_tb.token_stimulus import golden_stimulus, random_events, random_slots, token_list
+from efgcn_tb.tokens import TOK_CLOSE, TOK_EVENT, TOK_RESET, Token, TokenDriver, cycle_now
 from efgcn_tb.variants import generated_sources, make_params, variant
 
 from efgcn.config import ADJ_BITS, N_SLOTS
@@ -72,14 +73,15 @@ class PoolTB(TB):
         self.cycle = 0
         dut.mem_rdata_i.value = 0
         dut.close_ready_i.value = 0
-        from efgcn_tb.tokens import PAUSE_RUN
+        from efgcn_tb.pauses import PAUSE_RUN
         self.src = self.close = "none"
         self.held = PAUSE_RUN            # the longest close refusal a test makes
         if TOPLEVEL == "u_maxpool":      # the input waits behind a refused close
             self.watch("s_tok", "s_tok_valid_i", "s_tok_ready_o", lambda: 4 * (self.held + 8))
 
     def stream_bound(self, items, per_token: int, extra: int = 0) -> None:
-        from efgcn_tb.tokens import PAUSE_SHARE, stream_cycles
+        from efgcn_tb.pauses import PAUSE_SHARE
+        from efgcn_tb.tokens import stream_cycles
         src = self.src if self.src in PAUSE_SHARE else "burst"   # EventsDriver's own kinds
         self.bound(stream_cycles(items, per_token, src, self.close) + self.held + 100 + extra,
                    f"{len(items)} stream items")
@@ -226,7 +228,7 @@ async def pool_golden_stream(dut, src: str, close: str):
 @cocotb.test
 @cocotb.parametrize(stream=list(DIRECTED))
 async def pool_directed_stream(dut, stream: str):
-    """The shared directed streams (efgcn_tb.tokens.DIRECTED: borders and corners, repeated
+    """The shared directed streams (efgcn_tb.directed.DIRECTED: borders and corners, repeated
     pixel, dt 0..5 and beyond, max-rate burst, idle gaps, ADVANCE-only with empty channels,
     RESET mid-stream, timestamp and tick wrap): golden tokens and slots, random features."""
     tb = PoolTB(dut)
@@ -470,7 +472,7 @@ async def half_bench(dut):
     """Event half benchmark: latency from an isolated input beat's handshake to its pool1
     memory write, and the sustained cadence (cycles between pool1 writes) for a saturating
     stream of events in one channel; JSON to $EFGCN_BENCH_OUT if set."""
-    from efgcn_tb.tokens import Stim
+    from efgcn_tb.directed import Stim
     tb = HalfTB(dut)
     await tb.reset()
     tb.start("none", "none")

@@ -7,7 +7,7 @@ of 64-bit words (one word per beat) and there is no tkeep; the DUT needs `<prefi
 `<prefix>_tvalid`, `<prefix>_tready` (tlast is driven when present and means nothing).
 
     drv = EventsDriver(dut, dut.clk_i, dut.rst_i)      # s_axis_* ports
-    drv.set_pause("random", rng)                        # or "none", "cycle", "bursty", iterable
+    drv.set_pause("random", rng)                        # any efgcn_tb.pauses name, or an iterable
     await drv.send_beats(words)                         # returns once every beat is queued
     await drv.send_events(events)                       # efgcn.events structured array
     await drv.send_file("rec.evt")                      # .evt/.txt via efgcn.events
@@ -18,7 +18,6 @@ Pause patterns: True = tvalid held low in that cycle (the beat waits, nothing is
 """
 from __future__ import annotations
 
-import itertools
 import logging
 import random
 from typing import Iterable, Iterator
@@ -27,32 +26,20 @@ import numpy as np
 from cocotbext.axi import AxiStreamBus, AxiStreamFrame, AxiStreamSource
 
 from efgcn.golden import packing
+from efgcn_tb.pauses import pauses
 
 BEAT_BITS = 64
 WORD_MASK = (1 << BEAT_BITS) - 1
 
 
 def pause_pattern(kind, rng: random.Random | None = None) -> Iterator[bool] | None:
-    """A pause generator by name (None for "none"), or the given iterable unchanged.
-
-    "cycle": 3 of 4 cycles paused; "random": each cycle paused with probability 0.4;
-    "bursty": runs of 1..64 active cycles, then 1..200 idle ones (idle gaps in the stream).
-    """
-    rng = rng or random.Random(1)
+    """A pause generator by name (efgcn_tb.pauses; None for "none"), or the given iterable
+    unchanged. "bursty" (runs of 1..64 active cycles, then 1..200 idle ones) makes idle gaps
+    in the stream."""
     if kind is None or kind == "none":
         return None
-    if kind == "cycle":
-        return itertools.cycle([True, True, True, False])
-    if kind == "random":
-        return (rng.random() < 0.4 for _ in itertools.count())
-    if kind == "bursty":
-        def gen():
-            while True:
-                yield from itertools.repeat(False, rng.randint(1, 64))
-                yield from itertools.repeat(True, rng.randint(1, 200))
-        return gen()
     if isinstance(kind, str):
-        raise ValueError(f"unknown pause pattern {kind!r}")
+        return pauses(kind, rng or random.Random(1))
     return iter(kind)
 
 

@@ -171,3 +171,18 @@ def run(module: str, sources: list, test_module: str, sim: str = "verilator",
         raise SimFailure(f"{module} on {sim}: simulator exited with {exit_code} ({build_dir})")
     print(f"PASS {module} on {sim} [{build_dir.name}]: {n_tests} cocotb tests ({results})")
     return results
+
+
+def main_in_tb_dir(module: str, argv: list[str]) -> int:
+    """Run `python -m <module> argv` from tb/cocotb, where `python -m` and cocotb find the test
+    modules by name (the module benches use their sim_args() and cocotb tests); an --out path
+    stays relative to the caller's folder."""
+    import subprocess
+    import sys
+    argv = list(argv)
+    for i, arg in enumerate(argv):
+        if arg.startswith("--out="):
+            argv[i] = "--out=" + str(Path(arg[6:]).resolve())
+        elif i and argv[i - 1] == "--out":
+            argv[i] = str(Path(arg).resolve())
+    return subprocess.call([sys.executable, "-m", module, *argv], cwd=TB_DIR)
