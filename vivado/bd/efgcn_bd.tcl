@@ -45,9 +45,9 @@ proc efgcn_check_clock {what want act} {
   global efgcn_clock_tol
   puts "EFGCN: $what requested $want MHz, actual $act MHz"
   if {![string is double -strict $act] || abs($act - $want) > $efgcn_clock_tol * $want} {
-    efgcn_die "$what is $act MHz, not $want MHz: the integer dividers cannot make it (see\
-      vivado/bd/efgcn_bd.tcl: the core clock comes from the clocking wizard, pl_clk0 stays\
-      at $::efgcn_pl0_mhz MHz)"
+    efgcn_die "$what is $act MHz, not $want MHz: its source (PS PLL over integer dividers,\
+      or the MMCM) cannot make it (vivado/bd/efgcn_bd.tcl: the core clock comes from the\
+      clocking wizard, pl_clk0 stays at $::efgcn_pl0_mhz MHz)"
   }
 }
 
