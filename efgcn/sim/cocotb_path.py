@@ -2,7 +2,7 @@
 native harness is measured against (scripts/bench_native.py). Not the runtime backend.
 
 `run_cocotb(cfg, params, beats)` builds efgcn_top (register port, no AXI-Lite) with
-cocotb_tools and Verilator, with the flags tb/cocotb/test_efgcn_top.py uses for speed
+cocotb_tools and Verilator, with the flags the cocotb top tests use for speed
 (ports public only), streams the beats into s_axis as fast as tready allows, collects every
 m_axis beat (tready high), and returns the bursts, the simulated cycles and the wall time of
 the simulation alone. The cocotb test `cocotb_stream` below is defined only inside the
@@ -24,9 +24,11 @@ import numpy as np
 from efgcn import regmap
 from efgcn.sim.build import RTL_SV, SimError, cache_root, hw_sources, setup_verilator
 
-# cocotb_tools builds with --public-flat-rw (every signal VPI-writable), ~4x slower; the
-# stream only touches top-level ports (the test_efgcn_top.py measurement and choice).
-COCOTB_FLAGS = ("--no-public-flat-rw", "--public-depth", "1", "-O3", "--assert", "-Wno-fatal")
+# cocotb_tools builds with --public-flat-rw (every signal VPI-writable), which makes this
+# design ~4x slower to simulate (390 k vs 90 k idle cycles/s on tiny-32); a stream that only
+# touches top-level ports undoes it. efgcn_tb.top_build builds the cocotb top tests with these.
+PORTS_ONLY_FLAGS = ("--no-public-flat-rw", "--public-depth", "1", "-O3")
+COCOTB_FLAGS = (*PORTS_ONLY_FLAGS, "--assert", "-Wno-fatal")
 CLK_NS = 5
 
 

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from efgcn.hw import rtl_files
+from efgcn.sim.cocotb_path import PORTS_ONLY_FLAGS
 from efgcn_tb.channels import gen_dir, gen_sources
 from efgcn_tb.runner import SIM_BUILD, TB_DIR, run
 
@@ -33,12 +34,11 @@ def build_dir(config: str, sim: str, seed: int = 1, tag: str | None = "",
     return d
 
 
-# Verilator: cocotb_tools builds with --public-flat-rw (every signal VPI-writable), which
-# makes this design ~4x slower to simulate (measured: 390 k vs 90 k idle cycles/s on tiny-32,
-# C++ harness). The top's tests only touch top-level ports, so they undo it: ports stay
-# visible (--public-depth 1). PROBES adds read access to the few internal signals the
-# benchmark watches (a .vlt file: u_sync_conv busy_o).
-FAST_ARGS = ["--no-public-flat-rw", "--public-depth", "1", "-O3"]
+# Verilator: the top's tests only touch top-level ports, so they build with ports visible
+# only (efgcn.sim.cocotb_path.PORTS_ONLY_FLAGS: ~4x faster than cocotb_tools' default).
+# PROBES adds read access to the few internal signals the benchmark watches (a .vlt file:
+# u_sync_conv busy_o).
+FAST_ARGS = list(PORTS_ONLY_FLAGS)
 PROBE_VLT = TB_DIR / "hdl" / "efgcn_top_probes.vlt"
 
 
