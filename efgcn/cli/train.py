@@ -26,17 +26,36 @@ def _argv_of(args) -> list[str]:
 
 
 def _launch(args) -> int:
-    """`efgcn train --nproc N`: the same training as N ranks on this machine, through
-    torchrun (`torch.distributed.run --standalone`: a free port on localhost)."""
+    """`efgcn train --nproc N`: the same training as N ranks on this machine: torchrun's
+    launcher (`torchrun --standalone`: a rendezvous on a free localhost port), run here so a
+    failed rank ends in its own one-line error rather than the launcher's traceback."""
+    import logging
     import os
-    import subprocess
     import sys
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone",
-           f"--nproc-per-node={args.nproc}", "-m", "efgcn", "train", *_argv_of(args)]
-    print("efgcn: " + " ".join(cmd[1:]), file=sys.stderr)
-    # one torch thread per rank unless asked (torchrun's own default, stated)
-    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "1"))
-    return subprocess.run(cmd, env=env).returncode
+    import uuid
+
+    from torch.distributed.elastic.multiprocessing.api import SignalException
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.launcher.api import LaunchConfig, elastic_launch
+    argv = ["-m", "efgcn", "train", *_argv_of(args)]
+    print(f"efgcn: {args.nproc} ranks: torchrun --standalone --nproc-per-node {args.nproc} "
+          + " ".join(argv), file=sys.stderr)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")        # torchrun's default for N > 1
+    for name in list(logging.root.manager.loggerDict):   # the ranks report their own errors
+        if name.startswith("torch.distributed.elastic"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+    cfg = LaunchConfig(min_nodes=1, max_nodes=1, nproc_per_node=args.nproc,
+                       run_id=str(uuid.uuid4()), rdzv_backend="c10d",
+                       rdzv_endpoint="localhost:0", max_restarts=0)
+    try:
+        elastic_launch(cfg, sys.executable)(*argv)
+    except ChildFailedError as exc:                       # the rank printed its error line
+        code = exc.get_first_failure()[1].exitcode
+        return code if code > 0 else 128 - code           # killed by a signal: 128 + signal
+    except SignalException:
+        print("efgcn: interrupted; resume with --resume", file=sys.stderr)
+        return 130
+    return 0
 
 
 def check_checkpoints(run_dir) -> None:
