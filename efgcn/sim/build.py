@@ -22,10 +22,8 @@ import time
 from pathlib import Path
 
 from efgcn import regmap
+from efgcn.hw.rtl_files import ROOT, RTL_SV, WRAPPER  # the checkout (one definition)
 
-ROOT = Path(__file__).resolve().parents[2]              # repository checkout
-RTL_SV = ROOT / "rtl" / "sv"
-WRAPPER = ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"
 TOP = "efgcn_ip_wrap"
 HARNESS = Path(__file__).resolve().parent / "harness" / "efgcn_sim_main.cpp"
 EXE = "efgcn_sim"
