@@ -54,7 +54,7 @@ def cache_rate(cfg, split, workers: int, tmp: Path) -> dict:
             "events_per_s": round(events / dt)}
 
 
-def train_cost(cfg, split, graphs, batch: int, steps: int) -> dict:
+def train_cost(cfg, split, graphs, batch: int, steps: int, device: str = "cpu") -> dict:
     import torch
     import torch.nn.functional as F
 
@@ -64,7 +64,8 @@ def train_cost(cfg, split, graphs, batch: int, steps: int) -> dict:
     from efgcn.model.graphs import build_graphs
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    model = N.EFGCN(cfg, len(split.classes), dropout=0.1)
+    dev = torch.device(device)
+    model = N.EFGCN(cfg, len(split.classes), dropout=0.1).to(dev)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     rng = np.random.default_rng(0)
 
@@ -74,25 +75,28 @@ def train_cost(cfg, split, graphs, batch: int, steps: int) -> dict:
         t0 = time.perf_counter()
         for k in range(steps):
             idx = rng.choice(graphs.n, min(batch, graphs.n), replace=False)
-            b = N.to_torch(graphs.batch(idx))
+            b = N.to_torch(graphs.batch(idx)).to(dev)
             loss = F.cross_entropy(model(b, mode=mode, observe=(mode == "qat")), b.labels)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             n += len(idx)
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
         return (time.perf_counter() - t0) / n
 
     float_s = steps_per_sample("float")
-    T.calibrate(model, graphs, torch.device("cpu"), 2, batch)
+    T.calibrate(model, graphs, dev, 2, batch)
     qat_s = steps_per_sample("qat")
     t0 = time.perf_counter()
-    T.predict(model, graphs, "qat", torch.device("cpu"))
+    T.predict(model, graphs, "qat", dev)
     predict_s = (time.perf_counter() - t0) / graphs.n
     t0 = time.perf_counter()
     aug = [D.augment(s, cfg.sensor_w, cfg.sensor_h, rng, True, 15.0) for s in split.samples]
     build_graphs(cfg, aug, split.labels, keep_events=False)
     aug_s = (time.perf_counter() - t0) / len(split)
-    return {"batch_size": batch, "threads": 1, "float_step_ms_per_sample": round(1e3 * float_s, 3),
+    return {"device": str(dev) if dev.type == "cpu" else torch.cuda.get_device_name(dev),
+            "batch_size": batch, "threads": 1, "float_step_ms_per_sample": round(1e3 * float_s, 3),
             "qat_step_ms_per_sample": round(1e3 * qat_s, 3),
             "predict_ms_per_sample": round(1e3 * predict_s, 3),
             "augment_and_graph_ms_per_sample": round(1e3 * aug_s, 3)}
@@ -116,7 +120,8 @@ def estimates(row: dict) -> list[dict]:
 
 def print_estimates(row: dict) -> None:
     print(f"estimated time per epoch, one process, one thread, batch "
-          f"{row['train_cost']['batch_size']} ({row['config']} costs of {row['events_per_recording']}-event synthetic samples, "
+          f"{row['train_cost']['batch_size']}, {row['train_cost'].get('device', 'cpu')} "
+          f"({row['config']} costs of {row['events_per_recording']}-event synthetic samples, "
           f"{row['measured']}):")
     print("| data set | train / test | float epoch | QAT epoch | 100 + 50 epochs |\n"
           "|---|---|---|---|---|")
@@ -131,6 +136,8 @@ def main(argv=None) -> int:
     ap.add_argument("--recordings", type=int, default=192)
     ap.add_argument("--variant", default="b", choices=["s", "b", "l"])
     ap.add_argument("--steps", type=int, default=6, help="training steps timed per mode")
+    ap.add_argument("--device", default="cpu", help="where the steps run (cpu, cuda); the "
+                                                    "graphs are always built on the CPU")
     ap.add_argument("--out", help="scratch folder (default: a temporary one, removed)")
     ap.add_argument("--results", default=str(RESULTS))
     ap.add_argument("--note", default="", help="the machine and its load, for the row")
@@ -165,12 +172,13 @@ def main(argv=None) -> int:
             rows.append(cache_rate(cfg, split, w, tmp))
         log("training cost per sample")
         graphs = D.split_graphs(cfg, split, D.GraphCache(tmp / "cache-1"))
-        cost = train_cost(cfg, split, graphs, 32, a.steps)
+        cost = train_cost(cfg, split, graphs, 32, a.steps, a.device)
     finally:
         if not a.out:
             shutil.rmtree(tmp, ignore_errors=True)
     row = {"measured": f"{time.strftime('%Y-%m-%d')}: python scripts/bench_graph_cache.py "
-                       f"--recordings {a.recordings} --variant {a.variant}",
+                       f"--recordings {a.recordings} --variant {a.variant}"
+                       + (f" --device {a.device}" if a.device != "cpu" else ""),
            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs"
                       + (f", {a.note}" if a.note else ""),
            "config": cfg.name, "events_per_recording": round(ev), "cache_build": rows,
