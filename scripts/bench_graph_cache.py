@@ -142,11 +142,13 @@ def main(argv=None) -> int:
     ap.add_argument("--results", default=str(RESULTS))
     ap.add_argument("--note", default="", help="the machine and its load, for the row")
     ap.add_argument("--table", action="store_true",
-                    help="only print the estimates from the last row of --results")
+                    help="only print the estimates of --results' least loaded row")
     a = ap.parse_args(argv)
     if a.table:
         try:
-            print_estimates(json.loads(Path(a.results).read_text())["rows"][-1])
+            rows = json.loads(Path(a.results).read_text())["rows"]
+            # the least disturbed measurement: the lowest load average
+            print_estimates(min(rows, key=lambda r: r.get("load_average_1min", 1e9)))
         except (OSError, ValueError, KeyError, IndexError) as exc:
             print(f"bench_graph_cache: {a.results}: no measured row ({exc})", file=sys.stderr)
             return 1
@@ -176,11 +178,14 @@ def main(argv=None) -> int:
     finally:
         if not a.out:
             shutil.rmtree(tmp, ignore_errors=True)
-    row = {"measured": f"{time.strftime('%Y-%m-%d')}: python scripts/bench_graph_cache.py "
+    load = os.getloadavg()[0]
+    row = {"measured": f"{time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC: "
+                       f"python scripts/bench_graph_cache.py "
                        f"--recordings {a.recordings} --variant {a.variant}"
                        + (f" --device {a.device}" if a.device != "cpu" else ""),
            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs"
                       + (f", {a.note}" if a.note else ""),
+           "load_average_1min": round(load, 1),
            "config": cfg.name, "events_per_recording": round(ev), "cache_build": rows,
            "speedup_2_workers": round(rows[1]["recordings_per_s"] / rows[0]["recordings_per_s"], 2),
            "train_cost": cost}
