@@ -12,6 +12,9 @@ not. The BatchNorm running means follow them with a lag, so the folded QAT model
 ranges calibrated on it) differ slightly more. The test compares what a user sees: the
 float epochs' losses to FLOAT_RTOL and their training accuracies exactly, the QAT epochs'
 losses to QAT_RTOL, and the integer (golden) accuracy of the exported bundle, identical.
+That last one holds for this run, not for every run: with 2 float + 1 QAT epochs instead,
+1 of the 16 integer test predictions differed, as the drift above can make it (a 4-epoch
+tiny model sits close to its decision boundaries).
 """
 import dataclasses
 import json
