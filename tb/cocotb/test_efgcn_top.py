@@ -69,6 +69,7 @@ async def registers(dut):
     """ID, CONFIG, counters zero, unmapped words zero; every output and register X-free
     after reset (meaningful on Icarus, 4-state); CTRL write accepted."""
     tb = TopTB(dut)
+    tb.bound(200 * (tb.cfg.beta ** 2 // 8) + 16 * regmap.N_WORDS, "register reads, idle wait")
     await tb.reset()
     await tb.cycles(3)
     await ReadOnly()
@@ -107,6 +108,7 @@ async def counters(dut):
     clear zeroes live counters and shadow. The events stay inside the first channel (no
     close, no sweep), so this is short on Icarus too."""
     tb = TopTB(dut)
+    tb.bound(100 * tb.cfg.ii + 500 + 4 * 200 + 8 * 16 * regmap.N_WORDS, "counter sequence")
     await tb.start()
     cfg = tb.cfg
     start = (1 << 32) - 3
@@ -225,6 +227,8 @@ async def out_backpressure(dut):
     run = tb.golden(beats)
     tb.expect_run(run)
     hold = 40 * max_sweep(cfg)
+    tb.held = hold
+    tb.bound(cycle_budget(cfg, beats) + 2 * hold + 2000, f"{len(beats)} beats, output held")
 
     async def holder():
         for _ in range(2):
@@ -366,6 +370,7 @@ async def sim_speed(dut):
     tb = TopTB(dut)
     await tb.reset()
     n = int(os.environ.get("EFGCN_TOP_SPEED_CYCLES", "200000"))
+    tb.bound(n, f"{n} idle cycles")
     w0, c0 = time.time(), time.process_time()
     await tb.cycles(n)
     tb.log.info("sim speed: %d idle cycles in %.2f s wall, %.2f s CPU: %.0f cycles/s (CPU)",
@@ -467,6 +472,8 @@ async def silence(dut):
         budget = cycle_budget(cfg, part)
         if i in sil:
             budget += silence_bound(cfg, sil[i][2], sil[i][3])
+        tb.held = budget                                        # the input waits that long
+        tb.bound(budget + 100 * 500, f"silence part {i}")
         await tb.send(part)
         await tb.wait_grids(n_grids[i], budget)
         if i in sil:
@@ -562,13 +569,17 @@ def test_efgcn_top_tiny(config):
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
 
 
-@pytest.mark.parametrize("config", ["tiny-32-skip", "tiny-32-overlap", "tiny-32-skip-overlap"])
+@pytest.mark.parametrize("config", ["tiny-32-skip", "tiny-32-overlap",
+                                    pytest.param("tiny-32-skip-overlap", marks=pytest.mark.slow),
+                                    "tiny-32-sparse-overlap"])
 def test_efgcn_top_schedule(config):
-    """The latency schedules (efgcn.config skip_empty / overlap, suffixes -skip, -overlap):
-    the same full pipeline, real-time and reliability checks as the paper schedule, every
-    beat bit-exact with golden (the schedule must not change any result)."""
+    """The latency schedules (efgcn.config skip_empty / skip_offsets / overlap, suffixes -skip,
+    -sparse, -overlap): the same full pipeline, real-time and reliability checks as the paper
+    schedule, every beat bit-exact with golden (the schedule must not change any result).
+    -sparse-overlap (every skip and the overlap at once) runs in the default suite,
+    -skip-overlap behind EFGCN_LONG."""
     extra, env = [], {"EFGCN_TOP_WINDOWS": "2"}
-    if config == "tiny-32-skip-overlap":      # its silences and dense worst case, same build
+    if config.endswith("-overlap") and config != "tiny-32-overlap":   # silences, dense worst case
         extra, env = ["silence", "dense_sustained"], {**env, "EFGCN_TOP_DENSE_PERIODS": "2"}
     run_top(config, "verilator", ["registers", "full_pipeline", "continuous",
                                   "out_backpressure", "reset_mid_stream", *extra], env=env)
@@ -587,6 +598,7 @@ def test_efgcn_top_cadence(config):
 @pytest.mark.slow
 @pytest.mark.parametrize("config", [
     "s-256-50ms-skip-overlap",          # 94 % load, paper
+    "l-128-100ms-sparse-overlap",       # conv3 94 % load, every skip
     "l-128-100ms-overlap",              # conv3 94 % load
 ])
 def test_efgcn_top_dense_budget(config):
@@ -594,7 +606,7 @@ def test_efgcn_top_dense_budget(config):
     channel of two output periods, paced in real time (cocotb dense_sustained): every beat
     and prediction exact and no overrun anywhere (each layer keeps within its channel
     period although, with overlap, its busy window starts early on its producer's rows).
-    tiny-32-skip-overlap runs it in the default suite (test_efgcn_top_schedule)."""
+    tiny-32-sparse-overlap runs it in the default suite (test_efgcn_top_schedule)."""
     run_top(config, "verilator", ["dense_sustained"],
             env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
