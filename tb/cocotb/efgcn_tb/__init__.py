@@ -1,7 +1,15 @@
-"""Shared cocotb helpers for the EFGCN testbenches.
+"""The cocotb testbench library of EFGCN, installed with the package (pyproject package-dir).
 
-* `efgcn_tb.clock.TB`: clock + synchronous reset idiom every test starts from.
-* `efgcn_tb.scoreboard.Scoreboard`: in-order, bit-exact transaction checker.
-* `efgcn_tb.runner.run`: build + run one RTL module on Verilator or Icarus and fail loudly.
-* `python -m efgcn_tb.cli MODULE`: the entry behind `make -C sim sim MODULE=...`.
+* `clock.TB`: clock + synchronous reset idiom every test starts from; `watchdog`: deadlines.
+* `scoreboard.Scoreboard`: in-order, bit-exact transaction checker.
+* `runner.run`: build + run one RTL module on Verilator or Icarus and fail loudly;
+  `cli` (`python -m efgcn_tb.cli MODULE`, behind `make -C sim sim MODULE=...`).
+* event half: `tokens` (token transactions, driver, monitor), `pauses` (valid/ready pause
+  patterns), `token_stimulus` (golden tokens), `directed` (input beats, directed streams),
+  `events_driver` (64-bit input beats), `variants` (conv1 test configurations).
+* sync half: `channels` (configurations, generated sources, feature-memory words).
+* whole core: `top_build` (sources, build folder, flags, `run_top`), `top_driver` (TopTB),
+  `top_stimulus` (streams), `top_bench` and `top_debug` (cocotb measurements, debugging aids).
+* benches: `bench_top`, `bench_latency`, `bench_event_half`, `bench_sync_half`
+  (scripts/bench_*.py start them).
 """
