@@ -31,6 +31,50 @@ def _packed_table(name: str, values: list[int], width: int) -> str:
             f"  parameter int {name}_W = {width};")
 
 
+def weight_file(layer: int) -> str:
+    """The weight ROM file of sync conv `layer`, as generate() writes it and the package
+    names it (WFILE<layer>): a bare name, read from the simulator's or tool's working
+    directory."""
+    return f"conv{layer}_w.mem"
+
+
+def layer_tables(cfg: Config) -> list[str]:
+    """Per-layer values as tables for u_sync_stage (one module for conv2..5): entry l =
+    layer l (FM_*: feature memory b = 1..5); entries without a layer hold 0."""
+    rng = range(0, 6)
+    styles = {b: cfg.feature_mem(b)["style"] for b in range(1, 6)}
+    if set(styles.values()) - {"block", "ultra"}:
+        raise ValueError(f"feature memory styles {styles}: efgcn_ram_dp knows block and ultra")
+    def t(name, f, width=32):
+        return _packed_table(name, [f(i) for i in rng], width)
+    return [t("L_DIM", lambda l: cfg.dim(l) if l else 0),
+            t("L_IN_DIM", lambda l: cfg.in_dim(l) if l else 0),
+            t("L_SIZE", lambda l: cfg.size(l) if l else 0),
+            t("L_BITS", lambda l: cfg.bits[l - 1] if l else 0),
+            t("L_ACC_W", lambda l: cfg.acc_bits(l) if l else 0),
+            t("L_M", lambda l: cfg.m(l) if l in SYNC_LAYERS else 0),
+            t("FM_DEPTH", lambda b: cfg.feature_mem(b)["depth"] if b else 0),
+            t("FM_WIDTH", lambda b: cfg.feature_mem(b)["width"] if b else 0),
+            t("FM_ULTRA", lambda b: int(b > 0 and styles[b] == "ultra"), 1)]
+
+
+def params_layer_tables(cfg: Config, qp) -> list[str]:
+    """The quantised model's per-layer values as tables (entry l = layer l, as
+    layer_tables; POS/DTC only for the sync layers 2..5, conv1's are above), and the weight
+    file names WFILE<l> as string parameters: $readmemh in yosys-slang takes a string, not a
+    slice of a packed table."""
+    lay = {i: lp for i, lp in enumerate(qp.layers, start=1)}
+    sync = [l in SYNC_LAYERS for l in range(6)]
+    return [_packed_table("L_MULT", [lay[l].mult if l in lay else 0 for l in range(6)], 64),
+            _packed_table("L_SHIFT", [lay[l].shift if l in lay else 0 for l in range(6)], 32),
+            _packed_table("L_ZP", [lay[l].zp_out if l in lay else 0 for l in range(6)], 32),
+            _packed_table("L_POS", [_packed(lay[l].pos_code, 9) if s else 0
+                                    for l, s in enumerate(sync)], 18),
+            _packed_table("L_DTC", [_packed(lay[l].dt_code, 9) if s else 0
+                                    for l, s in enumerate(sync)], 18)] + \
+        [f'  parameter WFILE{l} = "{weight_file(l)}";' for l in SYNC_LAYERS]
+
+
 def regmap_lines() -> list[str]:
     """The register map's SV constants (efgcn.regmap), part of efgcn_cfg_pkg: word addresses
     REG_<word>, the decode masks efgcn_axil_regs answers SLVERR from (bit w = word w),
@@ -91,6 +135,7 @@ def package_text(cfg: Config) -> str:
         lines += [f"  parameter int FM{b}_DEPTH = {fm['depth']};",
                   f"  parameter int FM{b}_WIDTH = {fm['width']};",
                   f'  parameter FM{b}_STYLE = "{fm["style"]}";']
+    lines += layer_tables(cfg)
     lines += [_packed_table("SLOT_DX", [dx for dx, _ in EDGE_OFFSETS], 3),
               _packed_table("SLOT_DY", [dy for _, dy in EDGE_OFFSETS], 3)]
     lines += regmap_lines()
@@ -168,6 +213,7 @@ def params_package_text(cfg: Config, qp) -> str:
                   f"{9 * len(lp.pos_code)}'h{_packed(lp.pos_code, 9):x};  // code of |d|, 9-bit",
                   f"  parameter logic [{9 * len(lp.dt_code) - 1}:0] DTC{i} = "
                   f"{9 * len(lp.dt_code)}'h{_packed(lp.dt_code, 9):x};"]
+    lines += params_layer_tables(cfg, qp)
     lines += ["endpackage", "/* verilator lint_on UNUSEDPARAM */", "`resetall", ""]
     return "\n".join(lines)
 
@@ -186,7 +232,7 @@ def generate(cfg: Config, outdir: str | Path, params=None) -> list[Path]:
     if params is not None:
         texts[f"{PARAMS_PKG_NAME}.sv"] = params_package_text(cfg, params)
         for i in range(2, 6):
-            texts[f"conv{i}_w.mem"] = weight_rom_text(params.layers[i - 1], cfg.m(i))
+            texts[weight_file(i)] = weight_rom_text(params.layers[i - 1], cfg.m(i))
     outdir.mkdir(parents=True, exist_ok=True)
     changed = {n: t for n, t in texts.items()
                if not (outdir / n).is_file() or (outdir / n).read_text() != t}

@@ -216,10 +216,11 @@ def test_rtl_fatal_checks_are_mirrored():
 # parameter, not from the configuration. A new $fatal fails this test until it is classified.
 FATALS = {
     "efgcn_axil_regs.sv": ["local", "local"],
+    "efgcn_core_regs.sv": ["local"],                              # regmap fits the port
     "efgcn_fifo.sv": ["local", "config"],                       # FIFO_DEPTH power of two
     "efgcn_ram_dp.sv": ["derived", "derived"],
     "efgcn_requant.sv": ["config", "bundle", "bundle", "config", "bundle"],   # ACC_W, BITS
-    "efgcn_top.sv": ["derived", "derived", "derived", "local"],   # regmap fits the port
+    "efgcn_top.sv": ["derived"],                                  # sizes, FM1/FM5 shapes
     "feature_mem.sv": ["derived", "derived"],
     "out_serialise.sv": ["config", "config"],                   # DIM5 % 8, BITS5 (ZP: bundle)
     "u_ac_unit.sv": ["config", "local"],
@@ -227,11 +228,12 @@ FATALS = {
     "u_gg_edges.sv": ["config", "config", "derived", "derived"],
     "u_gg_nm_ram.sv": ["derived"],
     "u_gg_normalise.sv": ["config", "derived", "config", "config"],
-    "u_maxpool.sv": ["local", "derived"],
+    "u_maxpool.sv": ["derived"],
     "u_mp_rmw.sv": ["derived"],
     "u_sc_mac.sv": ["derived", "config"],
-    "u_sync_conv.sv": ["config", "config", "config", "bundle", "bundle"],
+    "u_sync_conv.sv": ["config", "config", "config", "bundle", "config", "bundle"],  # SKIP
     "u_sync_pool.sv": ["config", "config", "local"],
+    "u_sync_stage.sv": ["local", "derived"],                      # L in 2..5 (efgcn_top)
 }
 
 

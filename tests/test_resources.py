@@ -267,7 +267,9 @@ def test_instance_jobs_take_the_parameters_of_efgcn_top(tmp_path):
         "module efgcn_top import cfg_pkg::*; (input logic a_i);\n"
         "  leaf #(.W (W1), .S (S1)) u_l1 (.a_i(a_i));\n"
         "  leaf #(.W (4), .S (S2), .F (\"b.mem\")) u_l2 (.a_i(a_i));\n"
-        "  leaf #(.W (W1 + 1)) u_l3 (.a_i(a_i));\nendmodule\n")
+        "  leaf #(.W (W1 + 1)) u_l3 (.a_i(a_i));\n"
+        "  for (genvar l = 2; l <= 3; l++) begin : g_st\n"
+        "    leaf #(.W (l)) u_g (.a_i(a_i));\n  end\nendmodule\n")
     pkg = tmp_path / "cfg_pkg.sv"
     pkg.write_text("package cfg_pkg;\n  parameter int W1 = 16;  // c\n  parameter S1 = \"block\";\n"
                    "  parameter S2 = \"ultra\";\n  parameter logic [17:0] P = 18'h2200;\n"
@@ -280,22 +282,27 @@ def test_instance_jobs_take_the_parameters_of_efgcn_top(tmp_path):
     assert jobs["leaf@u_l1"]["params"] == {"W": "16"} and "error" not in jobs["leaf@u_l1"]
     assert jobs["leaf@u_l2"]["params"] == {"W": "4", "S": '"ultra"', "F": '"b.mem"'}
     assert "W = W1 + 1" in jobs["leaf@u_l3"]["error"]
+    # a generate loop: one instance per genvar value, named as yosys names it
+    assert jobs["leaf@g_st[2].u_g"]["params"] == {"W": "2"}
+    assert jobs["leaf@g_st[3].u_g"]["params"] == {"W": "3"}
 
 
-def test_yowasp_reads_a_sync_conv_instance_of_the_top(work_dir):
-    """u_sync_conv as efgcn_top instantiates it (tiny-32 conv5, weight ROM from the generated
-    conv5_w.mem) goes through yosys: the case that once failed on the ROM initialisation, and
-    on sources outside yosys's cwd."""
+def test_yowasp_reads_a_sync_stage_instance_of_the_top(work_dir):
+    """u_sync_stage as efgcn_top's generate loop instantiates it (tiny-32 layer 5: FM4, conv5
+    with its weight ROM from the generated conv5_w.mem named by WFILE5, the final pool) goes
+    through yosys: the case that once failed on the ROM initialisation, and on sources
+    outside yosys's cwd."""
     gen_dir = work_dir / "gen"
     gen = estimate.sources.generate_sources("tiny-32", gen_dir, None, 0)
     gen["dir"] = gen_dir
     known = estimate.rtl_files.discover()
     jobs = estimate.instance_jobs(
-        known, ["u_sync_conv"], estimate.package_values(gen["packages"]))
-    job = next(j for j in jobs if j["instance"] == "u_conv5")
-    assert "error" not in job and job["params"]["WFILE"] == '"conv5_w.mem"'
+        known, ["u_sync_stage"], estimate.package_values(gen["packages"]))
+    assert [j["instance"] for j in jobs] == [f"g_stage[{l}].u_stage" for l in (2, 3, 4, 5)]
+    job = next(j for j in jobs if j["instance"] == "g_stage[5].u_stage")
+    assert "error" not in job and job["params"] == {"L": "5"}
     tool = estimate.find_yosys("yowasp")
-    r = estimate.run_module(tool, "u_sync_conv", known, gen, work_dir / "work", 600,
-                                      job["params"], False, job["key"])
+    r = estimate.run_module(tool, "u_sync_stage", known, gen, work_dir / "work", 600,
+                            job["params"], False, job["key"])
     assert r["status"] == "ok", r.get("error")
     assert r["resources"]["dsp"] > 0 and r["resources"]["ff"] > 0

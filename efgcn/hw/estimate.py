@@ -116,12 +116,35 @@ def own_parameters(path: Path, module: str) -> dict[str, str]:
     return out
 
 
+_GEN_FOR = re.compile(r"\bfor\s*\(\s*genvar\s+(\w+)\s*=\s*(\d+)\s*;\s*\1\s*(<=|<)\s*(\d+)\s*;"
+                      r"[^)]*\)\s*begin\s*:\s*(\w+)")
+
+
+def generate_loops(text: str) -> list[tuple[int, int, str, range, str]]:
+    """(start, end, genvar, values, block label) of every `for (genvar v = a; v <= b; ...)
+    begin : label ... end` with literal bounds in comment-stripped `text`."""
+    loops = []
+    for m in _GEN_FOR.finditer(text):
+        depth, end = 1, len(text)
+        for t in re.finditer(r"\b(begin|end)\b", text[m.end():]):
+            depth += 1 if t.group(1) == "begin" else -1
+            if not depth:
+                end = m.end() + t.end()
+                break
+        hi = int(m.group(4)) + (1 if m.group(3) == "<=" else 0)
+        loops.append((m.start(), end, m.group(1), range(int(m.group(2)), hi), m.group(5)))
+    return loops
+
+
 def instances_in_top(known: dict, module: str) -> list[tuple[str, dict[str, str]]] | None:
     """(instance name, {parameter: value text}) of every instance of `module` in efgcn_top;
-    None when the top has not landed."""
+    None when the top has not landed. An instance inside a generate loop counts once per
+    genvar value, named like yosys does (`g_stage[3].u_stage`), the genvar in its
+    parameter values replaced by that value."""
     if rtl_files.TOP not in known or module == rtl_files.TOP:
         return None
     text = rtl_files.strip_comments(known[rtl_files.TOP].read_text())
+    loops = generate_loops(text)
     out = []
     for m in re.finditer(r"\b%s\b\s*(#\s*\()?" % re.escape(module), text):
         ov: dict[str, str] = {}
@@ -135,7 +158,14 @@ def instances_in_top(known: dict, module: str) -> list[tuple[str, dict[str, str]
         inst = re.match(r"\s*([A-Za-z_]\w*)\s*(?:\[[^\]]*\]\s*)?\(", text[after:])
         if not inst:
             continue                                  # a mention, not an instance
-        out.append((inst.group(1), ov))
+        loop = [lp for lp in loops if lp[0] < m.start() < lp[1]]
+        if not loop:
+            out.append((inst.group(1), ov))
+            continue
+        _s, _e, var, values, label = loop[-1]        # the innermost loop
+        for v in values:
+            out.append((f"{label}[{v}].{inst.group(1)}",
+                        {n: re.sub(r"\b%s\b" % var, str(v), x) for n, x in ov.items()}))
     return out
 
 
@@ -552,8 +582,8 @@ def run(a: argparse.Namespace) -> int:
     out["instance_join"] = instance_join(known, out)
     top = results.get(rtl_files.TOP)
     if top and top["status"] == "ok":
-        children = [i for i in top["instances"] if i["depth"] == 1]
-        out["top_join"] = paper.join_instances(children)
+        # the paper's blocks at any depth (efgcn_top -> u_sync_stage -> u_sync_conv, ...)
+        out["top_join"] = paper.join_instances([i for i in top["instances"] if i["depth"] >= 1])
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(out, indent=1) + "\n")
     print(report_text(out))

@@ -12,8 +12,9 @@ tables; each table names its section and LaTeX label there.
 Resources are (LUT, FF, BRAM in 36 Kb blocks, URAM, DSP).
 
 PAPER_INSTANCES maps each paper row to our module (docs/rtl-interfaces.md names) and its
-ordinal among the instances of that module in efgcn_top (instances sorted by the number in
-their name, then by name): u_sync_conv3 is the second u_sync_conv.
+ordinal among the instances of that module below efgcn_top (sorted by the first number in
+their hierarchical path, then by path): u_sync_conv3 is the second u_sync_conv
+(g_stage[3].u_stage.u_conv), FM4 (g_stage[5].u_stage.u_fm) comes before FM5 (u_fm5).
 """
 from __future__ import annotations
 
@@ -71,13 +72,17 @@ def join_instances(instances: list[dict]) -> dict[str, dict | None]:
     for inst in instances:
         by_module.setdefault(inst["module"], []).append(inst)
     for insts in by_module.values():
-        insts.sort(key=lambda i: _num_key(i["instance"]))
+        insts.sort(key=lambda i: _num_key(i.get("path") or i["instance"]))
+    rows_of: dict[str, int] = {}
+    for mods, _k in PAPER_INSTANCES.values():
+        rows_of[mods[0]] = rows_of.get(mods[0], 0) + 1
     out = {}
     for row, (mods, k) in PAPER_INSTANCES.items():
         hit = None
         for mod in mods:
             insts = by_module.get(mod, [])
-            if k < len(insts):
+            # ordinals mean the paper's only when every instance of the module is there
+            if k < len(insts) and len(insts) >= rows_of.get(mods[0], 0):
                 hit = insts[k]
                 break
         out[row] = hit

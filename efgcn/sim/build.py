@@ -98,7 +98,7 @@ class HwSources:
 def hw_sources(cfg, params) -> HwSources:
     """efgcn.hwgen's packages and weight files for (cfg, params), under
     cache_root()/gen/<config>-<hash of the files>."""
-    from efgcn.hwgen import generate
+    from efgcn.hwgen import generate, weight_file
     params.check(cfg)
     with tempfile.TemporaryDirectory() as tmp:
         files = generate(cfg, tmp, params)
@@ -116,7 +116,7 @@ def hw_sources(cfg, params) -> HwSources:
             except OSError:                 # another process made it first: same content
                 shutil.rmtree(part, ignore_errors=True)
         pkgs = tuple(folder / Path(f).name for f in files)
-    return HwSources(folder, pkgs, tuple(folder / f"conv{i}_w.mem" for i in range(2, 6)))
+    return HwSources(folder, pkgs, tuple(folder / weight_file(i) for i in range(2, 6)))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: efgcn/regmap.py (the map; no golden function); test: tb/cocotb/test_efgcn_axil_regs.py.
+//
 // AXI4-Lite slave (32-bit data) bridging to efgcn_top's simple register port.
 //
 // Register port (docs/rtl-interfaces.md, efgcn_top): reg_addr_o is a word address; a read

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: none (a FIFO keeps order); test: tb/cocotb/test_efgcn_fifo.py.
+//
 // Synchronous first-word-fall-through FIFO, valid/ready on both sides.
 //
 // Storage is a plain array with a registered, enabled read (block RAM with a read enable);

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: none (storage of feature_mem); test: tb/cocotb/test_feature_mem.py.
+//
 // Inferred dual-port RAM, vendor neutral: port A read or write (one address), port B read.
 //
 //   port A: a_en_i && a_we_i  -> mem[a_addr_i] <= a_wdata_i (a_rdata_o keeps its value:

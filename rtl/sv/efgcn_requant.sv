@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/quant.py: requantise; test: tb/cocotb/test_efgcn_requant.py.
+//
 // Requantisation of one signed accumulator to a b-bit unsigned code (docs/contracts.md §5):
 //
 //   q = clamp(((acc * MULT + 2^(SHIFT-1)) >>> SHIFT) + ZP, 0, 2^BITS - 1)
@@ -15,7 +17,7 @@
 // Pipeline: two register stages, both enabled by en_i (a clock enable, for stall-able
 // callers): stage 1 = the product acc_i * MULT, stage 2 = rounding, shift, zero point and
 // clamp. q_o is valid LATENCY = 2 enabled cycles after acc_i. No reset: pure datapath (the
-// caller pipelines its own valid bits).
+// caller pipelines its own valid bits, and may hold en_i low in cycles without work).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -53,23 +55,25 @@ module efgcn_requant #(
       $fatal(1, "efgcn_requant: ZP %0d outside %0d-bit codes (instance %m)", ZP, BITS);
   end
 
-  logic signed [PW-1:0] prod_q;
-  logic signed [PW-1:0] half, rounded, biased;
-  logic        [BITS-1:0] q_d, q_q;
+  logic signed [PW-1:0]   prod_q;
+  logic        [BITS-1:0] q_q;
 
-  always_comb begin
-    half    = prod_q >>> (SHIFT - 1);     // floor(p / 2^(S-1)); S-1 >= PW gives the sign
+  // stage 2's arithmetic, evaluated inside its enabled register (Verilator then computes it
+  // only in cycles that load it; the same logic for synthesis)
+  function automatic logic [BITS-1:0] requant(input logic signed [PW-1:0] p);
+    logic signed [PW-1:0] half, rounded, biased;
+    half    = p >>> (SHIFT - 1);          // floor(p / 2^(S-1)); S-1 >= PW gives the sign
     rounded = (half >>> 1) + $signed(PW'(half[0]));  // floor(p / 2^S) + bit S-1 of p
     biased  = rounded + ZP_S;
-    if (biased < 0)          q_d = '0;
-    else if (biased > QMAX)  q_d = '1;
-    else                     q_d = biased[BITS-1:0];
-  end
+    if (biased < 0)          return '0;
+    else if (biased > QMAX)  return '1;
+    else                     return biased[BITS-1:0];
+  endfunction
 
   always_ff @(posedge clk_i) begin
     if (en_i) begin
       prod_q <= PW'(acc_i) * PW'(MULT_S);  // both signed: sign-extended to PW, exact
-      q_q    <= q_d;
+      q_q    <= requant(prod_q);
     end
   end
 

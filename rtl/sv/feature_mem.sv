@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: Channel (cur, prev); test: tb/cocotb/test_feature_mem.py.
+//
 // Feature memory between two layers: three blocks of DEPTH x WIDTH (paper "Memory
 // management", reference-hw §7), with a rotating pointer p = 0, 1, 2:
 //

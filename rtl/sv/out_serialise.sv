@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/packing.py: grid_to_beats(output_grid); test: tb/cocotb/test_out_serialise.py.
+//
 // Output serialiser (docs/contracts.md §9): every complete output grid in the final feature
 // memory (FM5: 16 cells, cell v = 4*gy + gx, word = DIM codes of BITS bits) leaves as one
 // AXI-Stream burst of 2*DIM beats of 64 bits, tlast on the last. Byte i = v*DIM + f
@@ -59,7 +61,7 @@ module out_serialise #(
       $fatal(1, "out_serialise: BITS %0d / ZP %0d out of range (%m)", BITS, ZP);
   end
 
-  logic [1:0]    state_q;
+  logic [1:0]    state_q, state_d;
   logic [3:0]    v_q;
   logic [CW-1:0] c_q, c1_q;
   logic          v1_q, last1_q, issue, last_beat;
@@ -72,18 +74,23 @@ module out_serialise #(
   assign rd_addr_o = v_q;
   assign ch_done_o = (state_q == S_DRAIN) && !v1_q;
 
+  always_comb begin
+    state_d = state_q;
+    unique case (state_q)
+      S_IDLE:  if (ch_valid_i) state_d = S_RUN;
+      S_RUN:   if (issue && last_beat) state_d = S_DRAIN;
+      S_DRAIN: if (!v1_q) state_d = S_IDLE;
+      default: state_d = S_IDLE;
+    endcase
+  end
+
   always_ff @(posedge clk_i) begin
     if (rst_i) begin
       state_q <= S_IDLE;
       v1_q    <= 1'b0;
     end else begin
-      v1_q <= issue;
-      unique case (state_q)
-        S_IDLE:  if (ch_valid_i) state_q <= S_RUN;
-        S_RUN:   if (issue && last_beat) state_q <= S_DRAIN;
-        S_DRAIN: if (!v1_q) state_q <= S_IDLE;
-        default: state_q <= S_IDLE;
-      endcase
+      state_q <= state_d;
+      v1_q    <= issue;
     end
   end
 

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: conv1 (one unit's share); test: tb/cocotb/test_u_async_conv.py.
+//
 // One conv1 matrix unit of u_async_conv: a message vector in[0..K-1] (K = IN_DIM1 + 3 = 4
 // signed codes: polarity, dx, dy, -dt) times the conv1 weights, plus bias, requantised:
 //

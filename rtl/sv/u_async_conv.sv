@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: conv1; test: tb/cocotb/test_u_async_conv.py.
+//
 // conv1: event-driven PointNet convolution, 1 + 3 -> DIM1 (docs/contracts.md §5).
 //
 // Per EVENT token the 29 slot messages (those connected) and the self loop go through

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/graph.py: edge_slots(normalise_beats); test: tb/cocotb/test_u_generate_graph.py.
+//
 // u_generate_graph: the event-driven front of EFGCN (paper "Graph generation"; behaviour:
 // docs/contracts.md §2-§4; token stream and counters: docs/rtl-interfaces.md).
 //
@@ -7,20 +9,20 @@
 //     -> u_gg_normalise  decode, refusals (counted), extended time, tick, CLOSE tokens
 //     -> efgcn_fifo      the input FIFO, FIFO_DEPTH tokens {kind, x, y, tick, p}, in order
 //     -> u_gg_edges      neighbourhood matrix, 29 slot records per EVENT at II cycles/event,
-//                        RESET clear; output FIFO honouring tok_ready
-//     -> tok_*           EVENT / CLOSE / RESET tokens, in the order of the golden
+//                        RESET clear; output FIFO honouring m_tok_ready_i
+//     -> m_tok_*         EVENT / CLOSE / RESET tokens, in the order of the golden
 //                        efgcn.golden.stream.normalise_beats(...).tokens
 //
-// Back-pressure all the way: tok_ready low fills the output FIFO, then the input FIFO, then
-// s_axis_tready goes low (FIFO full => not ready); nothing is dropped anywhere. CLOSE bursts
-// (a big time jump) and the NM clear after a RESET back-pressure the input the same way.
+// Back-pressure all the way: m_tok_ready_i low fills the output FIFO, then the input FIFO,
+// then s_axis_tready goes low (FIFO full => not ready); nothing is dropped anywhere. CLOSE
+// bursts (a big time jump) and the NM clear after a RESET back-pressure the input the same way.
 //
-// Status counters (32 bit): cnt_events = accepted EVENT beats, cnt_refused_* per reason
-// (counted when the beat is consumed), cnt_closes / cnt_resets = CLOSE / RESET tokens that
-// left on tok_* (handshakes).
+// Status counters (32 bit): cnt_events_o = accepted EVENT beats, cnt_refused_* per reason
+// (counted when the beat is consumed), cnt_closes_o / cnt_resets_o = CLOSE / RESET tokens that
+// left on m_tok_* (handshakes).
 //
-// Latency (idle core, tok_ready high): input handshake -> tok_valid of its EVENT token is
-// 3 (IN, S2, S3) + 2 (input FIFO) + 1 + II (issue) + 1 (evaluate) + 2 (output FIFO) cycles.
+// Latency (idle core, m_tok_ready_i high): input handshake -> m_tok_valid_o of its EVENT token
+// is // 3 (IN, S2, S3) + 2 (input FIFO) + 1 + II (issue) + 1 (evaluate) + 2 (output FIFO) cycles.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -35,21 +37,21 @@ module u_generate_graph
   input  wire logic                   s_axis_tvalid,
   output logic                        s_axis_tready,
 
-  output logic                        tok_valid,
-  input  wire logic                   tok_ready,
-  output logic [1:0]                  tok_kind,    // 0 EVENT, 1 CLOSE, 2 RESET
-  output logic [BETA_W-1:0]           tok_x,
-  output logic [BETA_W-1:0]           tok_y,
-  output logic [TICK_BITS-1:0]        tok_tick,
-  output logic                        tok_p,
-  output logic [4*N_SLOTS-1:0]        tok_slots,   // slot s at [4s+3:4s]: {pol, dt, conn}
+  output logic                        m_tok_valid_o,
+  input  wire logic                   m_tok_ready_i,
+  output logic [1:0]                  m_tok_kind_o,  // 0 EVENT, 1 CLOSE, 2 RESET
+  output logic [BETA_W-1:0]           m_tok_x_o,
+  output logic [BETA_W-1:0]           m_tok_y_o,
+  output logic [TICK_BITS-1:0]        m_tok_tick_o,
+  output logic                        m_tok_p_o,
+  output logic [4*N_SLOTS-1:0]        m_tok_slots_o, // slot s at [4s+3:4s]: {pol, dt, conn}
 
-  output logic [31:0]                 cnt_events,
-  output logic [31:0]                 cnt_refused_malformed,
-  output logic [31:0]                 cnt_refused_sensor,
-  output logic [31:0]                 cnt_refused_backwards,
-  output logic [31:0]                 cnt_closes,
-  output logic [31:0]                 cnt_resets
+  output logic [31:0]                 cnt_events_o,
+  output logic [31:0]                 cnt_refused_malformed_o,
+  output logic [31:0]                 cnt_refused_sensor_o,
+  output logic [31:0]                 cnt_refused_backwards_o,
+  output logic [31:0]                 cnt_closes_o,
+  output logic [31:0]                 cnt_resets_o
 );
 
   localparam int BW   = BETA_W;
@@ -76,10 +78,10 @@ module u_generate_graph
     .tok_y_o                 (n_y),
     .tok_tick_o              (n_tick),
     .tok_p_o                 (n_p),
-    .cnt_events_o            (cnt_events),
-    .cnt_refused_malformed_o (cnt_refused_malformed),
-    .cnt_refused_sensor_o    (cnt_refused_sensor),
-    .cnt_refused_backwards_o (cnt_refused_backwards)
+    .cnt_events_o            (cnt_events_o),
+    .cnt_refused_malformed_o (cnt_refused_malformed_o),
+    .cnt_refused_sensor_o    (cnt_refused_sensor_o),
+    .cnt_refused_backwards_o (cnt_refused_backwards_o)
   );
 
   logic            f_valid, f_ready;
@@ -111,14 +113,14 @@ module u_generate_graph
     .in_y_i      (f_data[TB+BW -: BW]),
     .in_tick_i   (f_data[TB:1]),
     .in_p_i      (f_data[0]),
-    .tok_valid_o (tok_valid),
-    .tok_ready_i (tok_ready),
-    .tok_kind_o  (tok_kind),
-    .tok_x_o     (tok_x),
-    .tok_y_o     (tok_y),
-    .tok_tick_o  (tok_tick),
-    .tok_p_o     (tok_p),
-    .tok_slots_o (tok_slots),
+    .tok_valid_o (m_tok_valid_o),
+    .tok_ready_i (m_tok_ready_i),
+    .tok_kind_o  (m_tok_kind_o),
+    .tok_x_o     (m_tok_x_o),
+    .tok_y_o     (m_tok_y_o),
+    .tok_tick_o  (m_tok_tick_o),
+    .tok_p_o     (m_tok_p_o),
+    .tok_slots_o (m_tok_slots_o),
     .clearing_o  (clearing)
   );
 
@@ -128,13 +130,13 @@ module u_generate_graph
     if (rst_i) begin
       cnt_closes_q <= '0;
       cnt_resets_q <= '0;
-    end else if (tok_valid && tok_ready) begin
-      if (tok_kind == TOK_CLOSE) cnt_closes_q <= cnt_closes_q + 32'd1;
-      if (tok_kind == TOK_RESET) cnt_resets_q <= cnt_resets_q + 32'd1;
+    end else if (m_tok_valid_o && m_tok_ready_i) begin
+      if (m_tok_kind_o == TOK_CLOSE) cnt_closes_q <= cnt_closes_q + 32'd1;
+      if (m_tok_kind_o == TOK_RESET) cnt_resets_q <= cnt_resets_q + 32'd1;
     end
   end
-  assign cnt_closes = cnt_closes_q;
-  assign cnt_resets = cnt_resets_q;
+  assign cnt_closes_o = cnt_closes_q;
+  assign cnt_resets_o = cnt_resets_q;
 
   logic unused_ok;
   assign unused_ok = ^{f_count, clearing};

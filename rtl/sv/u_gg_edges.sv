@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/graph.py: edge_slots; test: tb/cocotb/test_u_generate_graph.py.
+//
 // u_gg_edges: edge generation of u_generate_graph (docs/contracts.md §4), the consumer of the
 // input FIFO. Tokens are taken in order; EVENT tokens get their 29 slot records from the
 // neighbourhood matrix (NM), CLOSE and RESET tokens pass through; every token leaves through

@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/graph.py: NeighbourhoodMatrix (storage); test: tb/cocotb/test_u_generate_graph.py.
+//
 // u_gg_nm_ram: the neighbourhood matrix of u_generate_graph, an inferred true dual-port RAM
 // (UG901 "true dual port, read first" template: one process per port, no vendor IP).
 // Each port: enable, write enable, address, write data; the read data register (the block

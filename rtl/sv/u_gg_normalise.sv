@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/stream.py: normalise_beats; test: tb/cocotb/test_u_generate_graph.py.
+//
 // u_gg_normalise: the input stage of u_generate_graph (docs/contracts.md §2-§4).
 //
 // Input beats (64-bit AXI-Stream) -> token stream (EVENT / CLOSE / RESET) in the order of the

@@ -1,18 +1,18 @@
 // SPDX-License-Identifier: MIT
 //
-// Max pooling into a feature memory by read-modify-write (docs/contracts.md §6, §8).
+// Golden: golden/layers.py: pool1_channel; test: tb/cocotb/test_u_maxpool.py.
 //
-// Structure: a mode-specific front end turns its input into MERGE/CLOSE/RESET ops (cell
-// address, adjacency contribution, features), and the mode-independent engine u_mp_rmw
-// does the read-modify-write on the memory port with forwarding, and the channel handshake.
+// pool1: 4x4x4 max pooling of the conv1 token stream into FM1 by read-modify-write
+// (docs/contracts.md §6, §8). pool2 and the final pool (vertex records of a sync conv) are
+// u_sync_pool.
 //
-// MODE_POOL1 (the only mode built so far): 4x4x4 pooling of the conv1 token stream.
+// Structure: the front end turns the tokens into MERGE/CLOSE/RESET ops (cell address,
+// adjacency contribution, features), and the engine u_mp_rmw does the read-modify-write on
+// the memory port with forwarding, and the channel handshake.
 //   EVENT (x, y, tick, slots, feat) -> MERGE at (y/4)*G1 + x/4 with the 18-bit event
 //                                      adjacency (u_mp_adj1) and the conv1 features
 //   CLOSE -> CLOSE (handshake after all of the channel's writes), RESET -> RESET (the next
 //   closed channel is the first of its segment).
-// MODE_POOL2 / MODE_FINAL (later): a vertex-record front end (sync conv output: address,
-// adjacency, features) feeding the same engine; they will add their own input ports.
 //
 // Memory port (docs/rtl-interfaces.md): mem_addr_o, mem_rd_o (data on mem_rdata_i one cycle
 // later), mem_we_o, mem_wdata_o = {features, adjacency[17:0]}, feature f at
@@ -26,9 +26,7 @@
 
 module u_maxpool
   import efgcn_cfg_pkg::*;
-#(
-  parameter int MODE = 1                            // 1 = MODE_POOL1 (2 POOL2, 3 FINAL: later)
-) (
+(
   input  wire logic                    clk_i,
   input  wire logic                    rst_i,
 
@@ -56,13 +54,10 @@ module u_maxpool
   output logic                         close_first_o
 );
 
-  localparam int MODE_POOL1 = 1;
   localparam int ADDR_W = 2 * (BETA_W - 2);         // (y/4)*G1 + x/4, G1 = BETA/4
   localparam int ADJ_W  = 18;
 
   initial begin
-    if (MODE != MODE_POOL1)
-      $fatal(1, "u_maxpool: MODE %0d is not built yet (only 1 = pool1) (%m)", MODE);
     if (FM1_WIDTH != ADJ_W + BITS1 * DIM1 || FM1_DEPTH != (1 << ADDR_W))
       $fatal(1, "u_maxpool: FM1 %0d x %0d does not match %0d x %0d (%m)", FM1_DEPTH,
              FM1_WIDTH, 1 << ADDR_W, ADJ_W + BITS1 * DIM1);

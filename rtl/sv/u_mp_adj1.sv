@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: event_adjacency; test: tb/cocotb/test_u_maxpool.py.
+//
 // pool1 event adjacency (docs/contracts.md §6), combinational.
 //
 // For an event at (x, y, tick) with its 29 slot records: bit 4 always, and for every

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 //
-// Read-modify-write engine of u_maxpool, shared by all pooling modes: a stream of ops
+// Golden: golden/layers.py: pool1_channel (its max/OR merge); test: tb/cocotb/test_u_maxpool.py.
+//
+// Read-modify-write engine of u_maxpool (pool1; u_sync_pool has its own): a stream of ops
 //   MERGE (addr, adj, feat): cell[addr] = {feat: element-wise max, adj: OR}
 //   CLOSE: the channel is complete -> close handshake once every write has been issued
 //   RESET: the next closed channel is the first of its segment (close_first)

@@ -1,84 +1,121 @@
 // SPDX-License-Identifier: MIT
 //
-// One vector multiplier of u_sync_conv: acc = bias + sum_j w[j] * x[j] over K terms, every
-// w and x a 9-bit two's-complement code (docs/contracts.md §5: |w| <= 255, |x| <= 255).
+// Golden: golden/layers.py: sync_conv (one neuron's sum); test: tb/cocotb/test_u_sync_conv.py.
+//
+// The two vector multipliers of one u_sync_conv lane: the messages A and B of a neighbour
+// share the weights, so acc_o = bias + sum_j w[j] * x[j] and acc2_o = bias + sum_j w[j] * x2[j]
+// over K terms, every w and x a 9-bit two's-complement code (docs/contracts.md §5:
+// |w| <= 255, |x| <= 255).
+//
+// PACK = 1 (AMD WP486 INT8 packing): both products of a term come from one 9 x 27 signed
+// multiplication, w[j] * (x[j] * 2^18 + x2[j]) = P, one DSP48E2 (27 x 18) instead of two:
+//   w*x2 = P[17:0] as signed (|w*x2| <= 2^16 < 2^17), w*x = P[35:18] + P[17]
+// (P[35:18] = floor(P / 2^18) = w*x - 1 exactly when w*x2 < 0). The P[17] corrections are
+// added in the partial sums. The packed operand {x - sign(x2), x2 sign-extended to 18 bits}
+// is a 9-bit decrement (WP486 forms it in the DSP pre-adder). PACK = 0: two multiplications
+// per term. Both are exact; the results are the same bit for bit.
 //
 // Two register stages, both enabled by en_i (the caller's pipeline enable):
 //   stage a: partial sums of groups of 4 products (20 bits each) and the bias, registered
-//   stage b: bias + all partials -> acc_o (ACC_W bits, wide enough by efgcn.config.acc_bits)
-// acc_o is valid 2 enabled cycles after w_i/x_i/b_i. No reset (pure datapath).
-// Written as generate loops of continuous assignments (one multiplier per term, an adder
-// chain per sum) rather than procedural loops: the same logic, and far smaller Verilator
-// models.
+//   stage b: bias + all partials -> acc_o, acc2_o (ACC_W bits, wide enough by
+//            efgcn.config.acc_bits)
+// The results are valid 2 enabled cycles after w_i/x_i/x2_i/b_i. No reset (pure datapath).
+// en_i is a clock enable: the caller drives it only in cycles with work for either stage
+// (u_sync_conv: an item with a present message), so the registers hold otherwise. Each
+// stage's arithmetic is written inside its enabled register (a function per group of 4
+// terms, a loop over the partials): the same logic for synthesis, and Verilator evaluates
+// it only in cycles that load it (b-128-100ms at paper event rates: +15 % simulated cycles/s).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
 
 module u_sc_mac #(
   parameter int K     = 11,              // terms
-  parameter int ACC_W = 33               // signed accumulator width
+  parameter int ACC_W = 33,              // signed accumulator width
+  parameter bit PACK  = 1'b1             // 1: one 9 x 27 multiplication per term (see above)
 ) (
   input  wire logic                    clk_i,
   input  wire logic                    en_i,
   input  wire logic [9*K-1:0]          w_i,    // w[j] at [9j +: 9]
-  input  wire logic [9*K-1:0]          x_i,    // x[j] at [9j +: 9]
+  input  wire logic [9*K-1:0]          x_i,    // x[j] at [9j +: 9]  (message A)
+  input  wire logic [9*K-1:0]          x2_i,   // x2[j] at [9j +: 9] (message B)
   input  wire logic [31:0]             b_i,    // bias, two's complement
-  output logic signed [ACC_W-1:0]      acc_o
+  output logic signed [ACC_W-1:0]      acc_o,
+  output logic signed [ACC_W-1:0]      acc2_o
 );
 
   localparam int NP = (K + 3) / 4;       // partial sums
-  localparam int PW = 20;                // 4 x (9 x 9 signed) products
+  localparam int PW = 20;                // 4 x (9 x 9 signed) products (+ 4 corrections)
 
   initial begin
     if (K < 1) $fatal(1, "u_sc_mac: K must be >= 1, got %0d (%m)", K);
     if (ACC_W < 33) $fatal(1, "u_sc_mac: ACC_W must be >= 33, got %0d (%m)", ACC_W);
   end
 
-  // products, zero-padded to 4*NP terms; |w*x| <= 2^16: exact in 18 bits
-  logic [18*4*NP-1:0] prod;
+  // One group of 4 terms (t = 0..3 is term 4*p + t; terms t >= n are absent): the partial
+  // sums {message B, message A}. |sum| <= 4 * 2^16 + 4 < 2^19: exact in PW bits.
+  function automatic logic [2*PW-1:0] group_sums(input logic [35:0] w4, input logic [35:0] x4,
+                                                  input logic [35:0] y4, input int n);
+    logic signed [PW-1:0] sa, sb;
+    logic signed [8:0]    w, x, y;
+    logic signed [26:0]   a;
+    logic signed [35:0]   pr;
+    sa = '0;
+    sb = '0;
+    for (int t = 0; t < 4; t++) begin
+      w = w4[9*t +: 9];
+      x = x4[9*t +: 9];
+      y = y4[9*t +: 9];
+      if (t >= n) begin
+        // absent term: adds nothing
+      end else if (PACK) begin
+        // x * 2^18 + y = {x - (y < 0), y sign-extended to 18 bits}
+        a  = {x - 9'(y[8]), {9{y[8]}}, y};
+        pr = 36'(w) * 36'(a);
+        sa = sa + PW'($signed(pr[35:18])) + PW'(pr[17]);
+        sb = sb + PW'($signed(pr[17:0]));
+      end else begin
+        sa = sa + PW'(w) * PW'(x);
+        sb = sb + PW'(w) * PW'(y);
+      end
+    end
+    return {sb, sa};
+  endfunction
 
-  for (genvar j = 0; j < 4 * NP; j++) begin : g_prod
-    if (j < K) begin : g_mul
-      logic signed [17:0] wa, xa;
-      assign wa = {{9{w_i[9*j + 8]}}, w_i[9*j +: 9]};
-      assign xa = {{9{x_i[9*j + 8]}}, x_i[9*j +: 9]};
-      assign prod[18*j +: 18] = wa * xa;
-    end else begin : g_pad
-      assign prod[18*j +: 18] = 18'd0;
+  // bias + partials (one adder chain per result; synthesis balances it)
+  function automatic logic signed [ACC_W-1:0] total(input logic [31:0] bias,
+                                                    input logic [PW*NP-1:0] parts);
+    logic signed [ACC_W-1:0] s;
+    s = ACC_W'($signed(bias));
+    for (int p = 0; p < NP; p++) s = s + ACC_W'($signed(parts[PW*p +: PW]));
+    return s;
+  endfunction
+
+  logic [PW*NP-1:0] part_q, part2_q;
+  logic [31:0]      bias_q;
+
+  // stage a
+  for (genvar p = 0; p < NP; p++) begin : g_part
+    localparam int N = (K - 4 * p < 4) ? K - 4 * p : 4;     // terms in this group
+    logic [35:0] w4, x4, y4;                                // zero-padded past term K-1
+    assign w4 = 36'(w_i[9*K-1 : 36*p]);
+    assign x4 = 36'(x_i[9*K-1 : 36*p]);
+    assign y4 = 36'(x2_i[9*K-1 : 36*p]);
+    always_ff @(posedge clk_i) begin
+      if (en_i) {part2_q[PW*p +: PW], part_q[PW*p +: PW]} <= group_sums(w4, x4, y4, N);
     end
   end
 
-  logic [PW*NP-1:0] part_d, part_q;
-
-  for (genvar p = 0; p < NP; p++) begin : g_part
-    logic [PW-1:0] t0, t1, t2, t3;
-    assign t0 = {{2{prod[18*(4*p) + 17]}},   prod[18*(4*p) +: 18]};
-    assign t1 = {{2{prod[18*(4*p+1) + 17]}}, prod[18*(4*p+1) +: 18]};
-    assign t2 = {{2{prod[18*(4*p+2) + 17]}}, prod[18*(4*p+2) +: 18]};
-    assign t3 = {{2{prod[18*(4*p+3) + 17]}}, prod[18*(4*p+3) +: 18]};
-    assign part_d[PW*p +: PW] = (t0 + t1) + (t2 + t3);
+  always_ff @(posedge clk_i) begin
+    if (en_i) bias_q <= b_i;
   end
 
-  logic [31:0] bias_q;
-
+  // stage b
   always_ff @(posedge clk_i) begin
     if (en_i) begin
-      part_q <= part_d;
-      bias_q <= b_i;
+      acc_o  <= total(bias_q, part_q);
+      acc2_o <= total(bias_q, part2_q);
     end
-  end
-
-  // bias + partials: an adder chain (synthesis balances it)
-  logic [ACC_W*(NP+1)-1:0] chain;
-
-  assign chain[ACC_W-1:0] = {{(ACC_W-32){bias_q[31]}}, bias_q};
-  for (genvar p = 0; p < NP; p++) begin : g_sum
-    assign chain[ACC_W*(p+1) +: ACC_W] = chain[ACC_W*p +: ACC_W]
-                                       + {{(ACC_W-PW){part_q[PW*p + PW-1]}}, part_q[PW*p +: PW]};
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (en_i) acc_o <= chain[ACC_W*NP +: ACC_W];
   end
 
 endmodule

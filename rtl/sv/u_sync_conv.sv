@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: sync_conv; test: tb/cocotb/test_u_sync_conv.py.
+//
 // Synchronous PointNetConv over one temporal channel (docs/contracts.md §5, §7; paper
 // "u_sync_conv"): conv2..conv5, SIZE G, IN_DIM -> DIM features, M parallel multipliers.
 //
@@ -101,7 +103,8 @@ module u_sync_conv #(
   parameter              WFILE   = "conv2_w.mem",
   parameter int          SKIP    = 0,            // 1: absent vertices cost 1 cycle; 2: and
                                                  // absent offsets are not swept (see above)
-  parameter bit          OVERLAP = 1'b0          // 1: issue only on complete input rows
+  parameter bit          OVERLAP = 1'b0,         // 1: issue only on complete input rows
+  parameter bit          PACK    = 1'b1          // u_sc_mac: two products per 9 x 27 multiply
 ) (
   input  wire logic                              clk_i,
   input  wire logic                              rst_i,
@@ -406,18 +409,30 @@ module u_sync_conv #(
 
   if (NG > 1) begin : g_rom
     always_ff @(posedge clk_i) begin
-      if (en) wq <= wrom[g1];
+      if (en && dv1) wq <= wrom[g1];
     end
   end else begin : g_rom1
     always_ff @(posedge clk_i) begin
-      if (en) wq <= wrom[0];
+      if (en && dv1) wq <= wrom[0];
     end
     logic unused_g1;
     assign unused_g1 = ^g1;
   end
 
+  // The datapath (these registers, the MACs, the requantisers) loads only for items with a
+  // present message (va || vb): stage 6 ignores the results of the others (a, b = 0 below),
+  // so an absent vertex or neighbour costs no arithmetic; the registers hold instead (clock
+  // enables; in simulation Verilator skips the arithmetic in those cycles).
+  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p;     // stage s (2..6) at bit s-2 (below)
+  logic dv1, dv2, dv3, dv4, dv5;                 // stage s holds an item with a message
+  assign dv1 = v_q[1] && (va1 || vb1);
+  assign dv2 = v_q[2] && (va_p[0] || vb_p[0]);
+  assign dv3 = v_q[3] && (va_p[1] || vb_p[1]);
+  assign dv4 = v_q[4] && (va_p[2] || vb_p[2]);
+  assign dv5 = v_q[5] && (va_p[3] || vb_p[3]);
+
   always_ff @(posedge clk_i) begin
-    if (en) begin
+    if (en && dv1) begin
       ina2 <= ina1;
       inb2 <= inb1;
     end
@@ -428,22 +443,16 @@ module u_sync_conv #(
   for (genvar i = 0; i < M; i++) begin : g_lane
     logic signed [ACC_W-1:0] acc_a, acc_b;
 
-    u_sc_mac #(.K (K), .ACC_W (ACC_W)) u_mac_a (
-      .clk_i (clk_i),
-      .en_i  (en),
-      .w_i   (wq[LW*i +: 9*K]),
-      .x_i   (ina2),
-      .b_i   (wq[LW*i + 9*K +: 32]),
-      .acc_o (acc_a)
-    );
-
-    u_sc_mac #(.K (K), .ACC_W (ACC_W)) u_mac_b (
-      .clk_i (clk_i),
-      .en_i  (en),
-      .w_i   (wq[LW*i +: 9*K]),
-      .x_i   (inb2),
-      .b_i   (wq[LW*i + 9*K +: 32]),
-      .acc_o (acc_b)
+    // messages A and B share the weights: one u_sc_mac computes both (packed products)
+    u_sc_mac #(.K (K), .ACC_W (ACC_W), .PACK (PACK)) u_mac (
+      .clk_i  (clk_i),
+      .en_i   (en && (dv2 || dv3)),
+      .w_i    (wq[LW*i +: 9*K]),
+      .x_i    (ina2),
+      .x2_i   (inb2),
+      .b_i    (wq[LW*i + 9*K +: 32]),
+      .acc_o  (acc_a),
+      .acc2_o (acc_b)
     );
 
     efgcn_requant #(
@@ -454,7 +463,7 @@ module u_sync_conv #(
       .BITS  (BITS)
     ) u_rq_a (
       .clk_i (clk_i),
-      .en_i  (en),
+      .en_i  (en && (dv4 || dv5)),
       .acc_i (acc_a),
       .q_o   (qa6[BITS*i +: BITS])
     );
@@ -467,7 +476,7 @@ module u_sync_conv #(
       .BITS  (BITS)
     ) u_rq_b (
       .clk_i (clk_i),
-      .en_i  (en),
+      .en_i  (en && (dv4 || dv5)),
       .acc_i (acc_b),
       .q_o   (qb6[BITS*i +: BITS])
     );
@@ -476,7 +485,6 @@ module u_sync_conv #(
   // control fields that ride along to stage 6: packed shift registers, stage s (2..6) at
   // slot s-2 (flat vectors, not unpacked [2:6] arrays: Icarus 11 read bit-selects of those
   // as X inside efgcn_top), and plain stage-6 taps
-  logic [4:0]      va_p, vb_p, fe_p, le_p, lg_p;
   logic [5*AW-1:0] a_p;
   logic [5*18-1:0] adj_p;
   logic            va6, vb6, fe6, le6, lg6;

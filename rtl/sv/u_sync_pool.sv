@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: MIT
 //
+// Golden: golden/layers.py: pool_channels; test: tb/cocotb/test_u_sync_pool.py.
+//
 // Channel-driven max pooling by FACTOR in x, y and t (docs/contracts.md §8), fed by the
 // vertex records of a u_sync_conv and writing by read-modify-write into the next feature
-// memory (its producer port). Two uses (u_maxpool will wrap them as modes):
+// memory (its producer port). Two uses (u_sync_stage after conv3 and conv5):
 //   pool2:      FACTOR 2, ADJ 1: output word {features, adjacency[17:0]}, FM3
 //   final pool: FACTOR P_OUT, ADJ 0: output word = features only (FM5); the output grid
 //               value max(ZP5, stored) is applied by out_serialise (an empty cell reads 0,

@@ -698,3 +698,17 @@ def test_efgcn_top_lint_presets():
         if r.returncode:
             bad.append(f"{name}:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
     assert not bad, "\n".join(bad)
+
+
+@pytest.mark.icarus
+def test_efgcn_top_stuck_input():
+    """s_axis_tready held at 0: the watchdog names the input handshake (Icarus, tiny-32)."""
+    from efgcn_tb.runner import run
+    from efgcn_tb.top_build import build_dir
+    from efgcn_tb.watchdog import expect_stall
+    args = top_args("tiny-32", "icarus")
+    args["build_dir"] = build_dir("tiny-32", "icarus", 1, "stuck")
+    args["extra_env"].update(EFGCN_TOP_EVENTS="150", EFGCN_TOP_PERIODS="1",
+                             EFGCN_TOP_STIM="random")
+    expect_stall(run, "s_axis", "s_axis_tready", wall_s=60, module="efgcn_top",
+                 test_module="test_efgcn_top", sim="icarus", testcase="full_pipeline", **args)

@@ -2,7 +2,7 @@
 
 Harness: input beats come from `efgcn_tb.events_driver.EventsDriver` (cocotbext-axi
 AxiStreamSource, one 64-bit word per beat, optional pause patterns); the token output goes
-through the shared `efgcn_tb.tokens.TokenMonitor` (cocotb-bus BusMonitor: drives `tok_ready`
+through the shared `efgcn_tb.tokens.TokenMonitor` (cocotb-bus BusMonitor: drives `m_tok_ready_i`
 with random stalls when asked, checks the valid/ready rule) into the in-order `Scoreboard`.
 Directed streams are the shared `efgcn_tb.directed.DIRECTED` ones (conv1 and pool1 use them
 too). The expected stream is the golden model's, for the very same beat words:
@@ -88,12 +88,12 @@ class GGTB(TB):
         super().__init__(dut)
         from efgcn.config import get_config
         self.cfg = get_config(os.environ.get("EFGCN_CONFIG", DEFAULT_CONFIG))
-        assert len(dut.tok_x) == self.cfg.log2_beta, "DUT built for another BETA"
-        assert len(dut.tok_tick) == self.cfg.tick_bits, "DUT built for another TICK_BITS"
+        assert len(dut.m_tok_x_o) == self.cfg.log2_beta, "DUT built for another BETA"
+        assert len(dut.m_tok_tick_o) == self.cfg.tick_bits, "DUT built for another TICK_BITS"
         self.rng = random.Random(cocotb.RANDOM_SEED)
         self.drv = EventsDriver(dut, self.clk, self.rst)
         self.sb = Scoreboard(f"u_generate_graph[{self.cfg.name}]", self.log)
-        dut.tok_ready.value = 0
+        dut.m_tok_ready_i.value = 0
         self._sink = itertools.repeat(False)
         self.accept_cycles: list[int] = []       # cycle of every accepted input beat
         self.token_log: list[tuple[int, int]] = []  # (cycle, kind) of every token out
@@ -114,9 +114,9 @@ class GGTB(TB):
 
     async def start(self):
         await self.reset()
-        # the token output through the shared cocotb-bus monitor (tok_* ports, no suffix)
-        self.mon = TokenMonitor(self.dut, self.clk, self._got, prefix="tok_", pause=self._sink,
-                                with_feat=False, sfx="", ready_sfx="", reset=self.rst)
+        # the token output (m_tok_*_o) through the shared cocotb-bus monitor
+        self.mon = TokenMonitor(self.dut, self.clk, self._got, pause=self._sink,
+                                with_feat=False, reset=self.rst)
         self._watch = cocotb.start_soon(self._watch_input())
 
     @property
@@ -198,11 +198,11 @@ class GGTB(TB):
 
     def check_counters(self):
         d, t = self.dut, self.totals
-        got = {"events": int(d.cnt_events.value), "closes": int(d.cnt_closes.value),
-               "resets": int(d.cnt_resets.value),
-               "malformed": int(d.cnt_refused_malformed.value),
-               "out_of_sensor": int(d.cnt_refused_sensor.value),
-               "backwards": int(d.cnt_refused_backwards.value)}
+        got = {"events": int(d.cnt_events_o.value), "closes": int(d.cnt_closes_o.value),
+               "resets": int(d.cnt_resets_o.value),
+               "malformed": int(d.cnt_refused_malformed_o.value),
+               "out_of_sensor": int(d.cnt_refused_sensor_o.value),
+               "backwards": int(d.cnt_refused_backwards_o.value)}
         assert got == t, f"status counters {got} != golden {t}"
 
     def finish(self):
@@ -450,7 +450,7 @@ async def rst_mid_stream(dut):
     tb.sb.discard_pending()
     tb.totals = {k: 0 for k in tb.totals}
     await ReadOnly()
-    assert int(dut.tok_valid.value) == 0, "a token offered right after rst_i"
+    assert int(dut.m_tok_valid_o.value) == 0, "a token offered right after rst_i"
     tb.check_counters()
     await FallingEdge(tb.clk)
     words = DIRECTED["repeat"](cfg, tb.rng)       # same pixels again: the NM must be empty

@@ -1,5 +1,5 @@
 """cocotb tests for rtl/sv/u_maxpool.sv in pool1 mode, and for the whole event half
-(tb/cocotb/hdl/tb_event_half.sv: u_generate_graph -> u_async_conv -> u_maxpool, input beats
+(rtl/sv/u_event_half.sv: u_generate_graph -> u_async_conv -> u_maxpool, input beats
 through the cocotbext-axi EventsDriver); pytest entries and sim_args() are at the bottom.
 
 The TB models the pool1 memory (one address, read data one cycle after mem_rd_o, garbage --
@@ -42,7 +42,6 @@ from efgcn.golden.graph import EdgeSlots
 
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"
-HDL = Path(__file__).resolve().parent / "hdl"
 TOPLEVEL = os.environ.get("COCOTB_TOPLEVEL", "u_maxpool")
 ADJ_MASK = (1 << ADJ_BITS) - 1
 
@@ -397,9 +396,9 @@ async def pool_rst_in_flight(dut):
 
 # ---- event half: u_generate_graph -> u_async_conv -> u_maxpool ----------------------------------
 class HalfTB(PoolTB):
-    """The whole event half (tb_event_half.sv): input beats through the cocotbext-axi
-    EventsDriver; pool1 writes and closes checked against the golden chain
-    normalise_beats -> edge_slots -> conv1 -> pool1."""
+    """The whole event half (rtl/sv/u_event_half.sv, as efgcn_top instantiates it): input
+    beats through the cocotbext-axi EventsDriver; pool1 writes and closes checked against
+    the golden chain normalise_beats -> edge_slots -> conv1 -> pool1."""
 
     def __init__(self, dut):
         super().__init__(dut)
@@ -449,7 +448,7 @@ def _random_beats(tb: PoolTB, n: int) -> list[int]:
     return [int(w) for w in packing.pack_events(ev)]
 
 
-@skip_unless("tb_event_half")
+@skip_unless("u_event_half")
 @cocotb.test
 @cocotb.parametrize((("stream", "src", "close"), [("random", "none", "none"),
                                                    ("random", "bursty", "random"),
@@ -466,7 +465,7 @@ async def half_stream(dut, stream: str, src: str, close: str):
     await tb.finish()
 
 
-@skip_unless("tb_event_half")
+@skip_unless("u_event_half")
 @cocotb.test
 async def half_bench(dut):
     """Event half benchmark: latency from an isolated input beat's handshake to its pool1
@@ -534,13 +533,13 @@ CONV_FILES = ["efgcn_fifo.sv", "efgcn_requant.sv", "u_ac_unit.sv", "u_async_conv
 
 
 def sim_args(config: str | None = None, toplevel: str = "u_maxpool") -> dict:
-    """efgcn_tb.runner.run() arguments: u_maxpool alone, or toplevel="tb_event_half"."""
+    """efgcn_tb.runner.run() arguments: u_maxpool alone, or toplevel="u_event_half"."""
     name = config or DEFAULT
     cfg, recipe, hdl = variant(name)
     gen = generated_sources(name, cfg, recipe)
-    if toplevel == "tb_event_half":
+    if toplevel == "u_event_half":
         return {"sources": gen + [RTL / f for f in CONV_FILES + GG_FILES + POOL_FILES]
-                + [HDL / "tb_event_half.sv"], "parameters": hdl, "config": name,
+                + [RTL / "u_event_half.sv"], "parameters": hdl, "config": name,
                 "toplevel": toplevel}
     return {"sources": gen + [RTL / f for f in POOL_FILES], "config": name}
 
@@ -565,8 +564,8 @@ def test_u_maxpool(sim, config):
 ])   # Icarus: ~3 min each, slow suite
 def test_event_half(sim, config):
     from efgcn_tb.runner import run
-    run("tb_event_half", test_module="test_u_maxpool", sim=sim,
-        **sim_args(config, toplevel="tb_event_half"))
+    run("u_event_half", test_module="test_u_maxpool", sim=sim,
+        **sim_args(config, toplevel="u_event_half"))
 
 
 @pytest.mark.slow

@@ -80,6 +80,18 @@ class Conv:
         self.sig("oclose_ready_i").value = 1
         for n in ("p_open_i", "p_open_first_i", "p_rows_i"):
             self.sig(n).value = 0
+        # an input close waits for the sweep of the channel before (slowed by record stalls)
+        tb.watch(f"close_{idx}", f"close_valid_i_{idx}", f"close_ready_o_{idx}",
+                 lambda: 4 * int((self.sweep + PIPE_OVERHEAD + 8) * self.stall_factor()))
+
+    def stall_factor(self) -> float:
+        """How much the record and close stalls can stretch a sweep (at most)."""
+        return (1 + self.out_stall * (1 + self.out_burst)) / (1 - self.close_stall)
+
+    def chain_cycles(self, chans) -> int:
+        """What a chain of channels should take: writes, then each sweep, stretched."""
+        return int(sum(len(channel_words(ch, self.bits_in)) + self.busy_want(ch) + 8
+                       for ch in chans) * self.stall_factor())
 
     def start_monitors(self):
         clk = self.tb.clk
@@ -172,6 +184,7 @@ class Conv:
     async def run(self, chans, early: bool = False, golden_out=None):
         """Write each channel (while the conv sweeps the one before) and close it; early:
         close at once (overrun when the conv is still busy), else wait for close_ready."""
+        self.tb.bound(self.chain_cycles(chans), f"#{self.i}: {len(chans)} channels", extend=True)
         self.expect(chans, golden_out)
         for n, ch in enumerate(chans):
             await self.loader.write(channel_words(ch, self.bits_in))
@@ -193,7 +206,7 @@ class ConvTB(TB):
         insts = json.loads(os.environ["EFGCN_CONV_INSTANCES"])
         assert int(dut.N_INST.value) == len(insts)
         self.convs = [Conv(self, i, c, lyr, m, skip, ov, self.seed)
-                      for i, (c, lyr, m, skip, ov) in enumerate(insts)]
+                      for i, (c, lyr, m, skip, ov, _pack) in enumerate(insts)]
 
     async def start(self):
         await self.reset()
@@ -397,6 +410,8 @@ async def conv_overlap_rows(dut):
 
     async def one(c):
         chans = c.chain(["random", "full", "sparse", "random", "border"], seg_every=4)
+        tb.bound(c.chain_cycles(chans) + len(chans) * c.g * c.g * c.cpv,   # the slow rows
+                 f"#{c.i}: {len(chans)} channels, slow rows", extend=True)
         c.expect(chans)
         mon = cocotb.start_soon(check_reads(c))
         started = await _slow_producer(c, chans, (0, 2 * c.g * c.cpv))
@@ -437,7 +452,7 @@ RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.
 
 # (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
 # divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep,
-# skip = 2: -sparse (absent neighbour offsets too)
+# skip = 2: -sparse (absent neighbour offsets too); 6th field pack (default 1): u_sc_mac PACK
 SETS = {
     "all": [("tiny-32", 2, 1), ("tiny-32", 3, 2), ("tiny-32", 4, 4), ("tiny-32", 5, 8),
             ("tiny-64", 2, 2), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-64", 4, 2),
@@ -447,21 +462,23 @@ SETS = {
             ("tiny-64", 5, 8, 1), ("tiny-32-6bit", 3, 1, 1),
             ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
             ("tiny-32", 2, 1, 2), ("tiny-32", 3, 8, 2), ("tiny-64", 5, 8, 2),
-            ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1)],
+            ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1),
+            ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
     "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
                 ("tiny-64", 4, 2, 2, 1)],
+    "one": [("tiny-32", 5, 8)],          # the shortest sweep: the stuck-handshake run
     "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32-6bit", 4, 4),
               ("tiny-32", 3, 2, 1, 1), ("tiny-32", 4, 2, 2, 1)],
 }
 
 
-def instances(spec: str) -> list[tuple[str, int, int, int]]:
+def instances(spec: str) -> list[tuple[str, int, int, int, int, int]]:
     """A named set, or a configuration name: its four sync layers with its own m (and its
     skip_empty schedule)."""
     if spec in SETS:
-        return [(*t, 0, 0, 0)[:5] for t in SETS[spec]]
+        return [(*t, *(0, 0, 1)[len(t) - 3:]) for t in SETS[spec]]   # skip, overlap, pack
     cfg = make_config(spec)
-    return [(spec, lyr, cfg.m(lyr), cfg.skip_level, int(cfg.overlap and lyr > 2))
+    return [(spec, lyr, cfg.m(lyr), cfg.skip_level, int(cfg.overlap and lyr > 2), 1)
             for lyr in (2, 3, 4, 5)]
 
 
@@ -481,7 +498,8 @@ def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
             f"output logic overrun_o_{i}", f"output logic [31:0] overrun_cnt_o_{i}"]
 
 
-def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed: int) -> str:
+def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack: int,
+              seed: int) -> str:
     from efgcn.hwgen import _packed, weight_rom_text
     cfg, qp = golden_params(config, seed)
     lp = qp.layers[layer - 1]
@@ -493,7 +511,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed:
     if not wfile.exists() or wfile.read_text() != text:
         wfile.write_text(text)
     return f"""
-  // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}
+  // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}, pack {pack}
   logic ch_valid_{i}, ch_first_{i}, ch_empty_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
   logic [{aw - 1}:0] c_addr_{i};
   logic [{wi - 1}:0] c_cur_{i}, c_prev_{i}, p_rdata_{i};
@@ -514,7 +532,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, seed:
     .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),
     .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), .POS(18'h{_packed(lp.pos_code, 9):05x}),
     .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP({skip}),
-    .OVERLAP(1'b{ov})) u_conv_{i} (
+    .OVERLAP(1'b{ov}), .PACK(1'b{pack})) u_conv_{i} (
     .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
     .in_empty_i(ch_empty_{i}), .in_done_o(ch_done_{i}), .rd_o(c_rd_{i}), .rd_addr_o(c_addr_{i}), .rd_cur_i(c_cur_{i}),
@@ -531,13 +549,14 @@ def harness(spec: str, seed: int) -> Path:
     instance's configuration and random_params seed) and return its path."""
     insts = instances(spec)
     ports, body = [], []
-    for i, (config, layer, m, skip, ov) in enumerate(insts):
+    for i, (config, layer, m, skip, ov, pack) in enumerate(insts):
         gen_sources(config, seed)                 # weight files (and packages) of the config
         cfg = make_config(config)
         g = cfg.size(layer)
         ports += _ports(i, 2 * (g.bit_length() - 1), 18 + cfg.bits[layer - 2] * cfg.in_dim(layer),
                         cfg.bits[layer - 1] * cfg.dim(layer))
-        body.append(f"  logic unused_{i};" + _instance(i, config, layer, m, skip, ov, seed))
+        body.append(f"  logic unused_{i};" + _instance(i, config, layer, m, skip, ov, pack,
+                                                      seed))
     text = "\n".join([
         "// GENERATED by tb/cocotb/test_u_sync_conv.py: feature_mem + u_sync_conv instances",
         "`resetall", "`timescale 1ns / 1ps", "`default_nettype none",
@@ -582,3 +601,15 @@ def test_u_sync_conv(sim, spec, tests):
     from efgcn_tb.runner import run
     run("u_sync_conv", test_module="test_u_sync_conv", sim=sim, testcase=tests,
         **conv_args(spec))
+
+
+@pytest.mark.icarus
+def test_u_sync_conv_stuck_close():
+    """close_ready_o_0 held at 0 (one conv5 instance, the shortest sweep): the watchdog
+    names the input close within seconds."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    args = conv_args("one")
+    args["build_dir"] = SIM_BUILD / "u_sync_conv" / "icarus" / "stuck"
+    expect_stall(run, "close_0", "close_ready_o_0", wall_s=15, module="u_sync_conv",
+                 test_module="test_u_sync_conv", sim="icarus", testcase="conv_overrun", **args)

@@ -1,8 +1,8 @@
 """Golden `Channel` contents <-> feature memories, for the synchronous-half testbenches.
 
 * configurations: `make_config("tiny-32-6bit-m2")` = efgcn.config.get_config; `gen_sources()`
-  writes efgcn.hwgen's packages and weight files for it (plus a small package naming the
-  weight files by absolute path) and returns the SV files in compile order.
+  writes efgcn.hwgen's packages and weight files for it and returns the packages in
+  compile order.
 * channels: random golden Channels (random, empty, full, borders), memory words of a
   Channel (docs/rtl-interfaces.md: adjacency in [17:0], feature f at [18 + BITS*f +: BITS]),
   per-vertex records and their decoding.
@@ -24,7 +24,6 @@ from efgcn.golden.packing import feat_word, mem_word, unpack_feat_word
 SELF = 1 << ADJ_SELF_BIT
 ADJ_MASK = (1 << ADJ_BITS) - 1
 GEN_ROOT = Path(__file__).resolve().parents[3] / "sim_build" / "gen" / "sync"
-TB_FILES_PKG = "efgcn_tb_files_pkg"
 
 
 # ---- configurations ------------------------------------------------------------------------
@@ -43,23 +42,13 @@ def gen_dir(config: str, seed: int) -> Path:
 
 
 def gen_sources(config: str, seed: int) -> list[Path]:
-    """efgcn_cfg_pkg, efgcn_params_pkg (random_params(cfg, seed)), conv<l>_w.mem and
-    efgcn_tb_files_pkg (W<l>FILE = absolute path of conv<l>_w.mem), in compile order."""
+    """efgcn_cfg_pkg, efgcn_params_pkg (random_params(cfg, seed)) in compile order; the
+    weight files conv<l>_w.mem beside them (gen_dir), which the packages name (WFILE<l>) and
+    a build reads from its working directory (efgcn_tb.top_build.build_dir copies them)."""
     from efgcn.golden.quant import random_params
     from efgcn.hwgen import generate
     cfg = make_config(config)
-    out = gen_dir(config, seed)
-    files = generate(cfg, out, params=random_params(cfg, seed))
-    lines = ["`resetall", "`timescale 1ns / 1ps", "`default_nettype none",
-             "/* verilator lint_off UNUSEDPARAM */", f"package {TB_FILES_PKG};"]
-    lines += [f'  parameter W{i}FILE = "{(out / f"conv{i}_w.mem").resolve()}";'
-              for i in range(2, 6)]
-    lines += ["endpackage", "/* verilator lint_on UNUSEDPARAM */", "`resetall", ""]
-    pkg = out / f"{TB_FILES_PKG}.sv"
-    text = "\n".join(lines)
-    if not pkg.exists() or pkg.read_text() != text:
-        pkg.write_text(text)
-    return [*files, pkg]
+    return generate(cfg, gen_dir(config, seed), params=random_params(cfg, seed))
 
 
 def golden_params(config: str, seed: int):

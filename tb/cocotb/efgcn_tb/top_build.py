@@ -15,19 +15,21 @@ from efgcn_tb.runner import SIM_BUILD, TB_DIR, run
 
 def top_sources(config: str, seed: int = 1) -> list[Path]:
     """Generated packages (random_params(cfg, seed)) + efgcn_top's instantiation closure."""
-    gen = gen_sources(config, seed)[:2]            # efgcn_cfg_pkg, efgcn_params_pkg
+    gen = gen_sources(config, seed)                # efgcn_cfg_pkg, efgcn_params_pkg
     return rtl_files.file_list("efgcn_top", gen)
 
 
 def build_dir(config: str, sim: str, seed: int = 1, tag: str | None = "",
               path: str | None = None) -> Path:
     """Build (and run) directory of one configuration; the weight files are copied there:
-    efgcn_top reads conv<l>_w.mem by name from the simulator's working directory."""
+    efgcn_top reads them by the names its package gives (WFILE<l>, efgcn.hwgen.weight_file)
+    from the simulator's working directory."""
+    from efgcn.hwgen import weight_file
     name = path or (f"{config}.seed{seed}" + (f"-{tag}" if tag else ""))
     d = SIM_BUILD / "efgcn_top" / sim / name
     d.mkdir(parents=True, exist_ok=True)
     for i in range(2, 6):
-        src = gen_dir(config, seed) / f"conv{i}_w.mem"
+        src = gen_dir(config, seed) / weight_file(i)
         dst = d / src.name
         if not dst.exists() or dst.read_bytes() != src.read_bytes():
             shutil.copyfile(src, dst)
