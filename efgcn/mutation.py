@@ -16,7 +16,7 @@ import json
 import os
 import random
 import re
-import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -218,13 +218,16 @@ def run_tests(scratch: Path, tests: list[str], timeout: float, python: str) -> O
     cmd = [python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:randomly",
            "-o", "addopts=--import-mode=importlib", "-m", "slow or not slow", *tests]
     t0 = time.monotonic()
+    # its own process group: a timeout kills the simulators pytest started, too
+    p = subprocess.Popen(cmd, cwd=scratch, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
-        p = subprocess.run(cmd, cwd=scratch, env=env, capture_output=True, text=True,
-                           timeout=timeout, start_new_session=True)
+        out, _ = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
         return Outcome("timeout", f"no result within {timeout:.0f} s", time.monotonic() - t0)
     dt = time.monotonic() - t0
-    out = p.stdout + p.stderr
     if p.returncode == 0:
         return Outcome("survived", "", dt)
     if _BUILD_ERROR.search(out):

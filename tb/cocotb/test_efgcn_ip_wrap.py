@@ -48,6 +48,21 @@ async def start(dut, aresetn: int = 0):
     return axil, src
 
 
+def guard(dut, expected: int, what: str, input_wait: int = 16):
+    """The test's watchdog (no TB class here): a deadline of `expected` cycles x margin, and
+    the s_axis input and AXI-Lite requests watched (input_wait: cycles the core may hold
+    tready low)."""
+    from efgcn_tb.clock import CLK_PERIOD_NS
+    from efgcn_tb.watchdog import Watchdog
+    wd = Watchdog(dut.aclk, CLK_PERIOD_NS, dut._log)
+    wd.watch("s_axis", dut.s_axis_tvalid, dut.s_axis_tready, 4 * input_wait)
+    for ch in ("aw", "ar"):
+        wd.watch(f"s_axil_{ch}", getattr(dut, f"s_axil_{ch}valid"),
+                 getattr(dut, f"s_axil_{ch}ready"), 4 * 16)
+    wd.bound(expected, what)
+    return wd
+
+
 async def release(dut, cycles: int = 4):
     await ClockCycles(dut.aclk, cycles)
     await FallingEdge(dut.aclk)
@@ -68,6 +83,7 @@ async def reset_synchroniser(dut):
     dut.aresetn.value = 1
     dut.s_axis_tvalid.value = 0
     dut.m_axis_tready.value = 1
+    guard(dut, 16, "reset sequence")
     await Timer(1, unit="ns")
     await ReadOnly()
     assert int(dut.rst.value) == 1, "core not in reset before the synchroniser clocked"
@@ -92,6 +108,8 @@ async def reset_synchroniser(dut):
 
 @cocotb.test()
 async def registers_and_stream(dut):
+    n = 37
+    guard(dut, 2 * n + 8 * 20 + 32, f"{n} beats at 1/2 rate, 8 AXI-Lite accesses, 2 resets")
     axil, src = await start(dut)
     await release(dut)
     assert int(await axil.read_dword(4 * 0)) == ID
@@ -99,7 +117,6 @@ async def registers_and_stream(dut):
     assert above.resp == 2 and int.from_bytes(above.data, "little") == 0, above
     assert int(await axil.read_dword(4 * REG_EVENTS_IN)) == 0
     src.set_pause_generator(itertools.cycle([0, 0, 1, 0, 1, 1]))
-    n = 37
     for i in range(n):
         await src.send([(0x0123_4567_89AB_0000 + i) & (2**64 - 1)])
     await src.wait()
@@ -148,6 +165,9 @@ async def core_stream(dut):
     run = pipeline.run(cfg, qp, beats=beats)
     want = run.output_beats()
     assert len(want) >= 4, "the stimulus must produce grids"
+    from efgcn_tb.top_driver import cycle_budget, max_sweep
+    guard(dut, 3 * cycle_budget(cfg, beats) // 2 + 64 * 20,   # 1/3 input pauses, counters
+          f"{len(beats)} beats, {len(want)} grids", input_wait=8 * max_sweep(cfg))
 
     axil, src = await start(dut)
     sink = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis"), dut.aclk, dut.aresetn,
@@ -233,3 +253,13 @@ def test_efgcn_ip_wrap_core():
     from efgcn_tb.runner import run
     run("efgcn_ip_wrap", test_module="test_efgcn_ip_wrap", sim="verilator",
         testcase="core_stream", **core_args())
+
+
+@pytest.mark.icarus
+def test_efgcn_ip_wrap_stuck_input():
+    """The wrapper's s_axis_tready held at 0: the watchdog names the input handshake."""
+    from efgcn_tb.runner import SIM_BUILD, run
+    from efgcn_tb.watchdog import expect_stall
+    expect_stall(run, "s_axis", "s_axis_tready", wall_s=10, module="efgcn_ip_wrap",
+                 test_module="test_efgcn_ip_wrap", sim="icarus", testcase="registers_and_stream",
+                 build_dir=SIM_BUILD / "efgcn_ip_wrap" / "icarus" / "stuck", **sim_args())

@@ -32,9 +32,10 @@ class TB:
         """Fail the test when DUT signal `valid` is high without `ready` for > limit cycles."""
         self.wd.watch(name, getattr(self.dut, valid), getattr(self.dut, ready), limit)
 
-    def bound(self, expected: int, what: str) -> int:
-        """The test's deadline from its stimulus: expected cycles x MARGIN + SLACK from now."""
-        return self.wd.bound(expected, what)
+    def bound(self, expected: int, what: str, extend: bool = False) -> int:
+        """The test's deadline from its stimulus: expected cycles x MARGIN + SLACK from now
+        (extend: never earlier than one already armed)."""
+        return self.wd.bound(expected, what, extend)
 
     def beats(self, name: str, expected: int):
         return self.wd.beats(name, expected)

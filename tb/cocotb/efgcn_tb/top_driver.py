@@ -86,6 +86,11 @@ class TopTB(TB):
         self.x_errors = 0
         self.accept_log: list[int] | None = None
         self.sb = Scoreboard(f"efgcn_top[{self.config}]", self.log)
+        self.held = 0                          # cycles a test holds m_axis_tready low
+        # the input waits while the pipeline behind it sweeps (a few channels of the slowest
+        # layer) or while the output is held
+        self.watch("s_axis", "s_axis_tvalid", "s_axis_tready",
+                   lambda: 4 * (self.held + 8 * max_sweep(self.cfg)))
 
     async def cycles(self, n: int) -> None:
         """About n clock periods as one timer (ClockCycles wakes Python every cycle), ending
@@ -239,6 +244,8 @@ class TopTB(TB):
         (relative to `base`, the counters before). Returns the counter values."""
         run = run or self.golden(beats)
         n0 = len(self.bursts)
+        self.bound(cycle_budget(self.cfg, beats) + (int(pace[-1]) if pace is not None else 0)
+                   + settle, f"{len(beats)} beats, {len(run.grids)} grids")
         self.expect_run(run)
         t0, w0 = self.now(), time.time()
         sender = cocotb.start_soon(self.send(beats, pace=pace, gap=gap))

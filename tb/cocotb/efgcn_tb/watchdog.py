@@ -18,7 +18,7 @@ import os
 import re
 
 import cocotb
-from cocotb.triggers import Edge, First, ReadOnly, Timer, current_gpi_trigger
+from cocotb.triggers import First, ReadOnly, Timer, current_gpi_trigger
 from cocotb.utils import get_sim_time
 
 MARGIN = 4          # a deadline is this many times the expected cycles ...
@@ -79,7 +79,7 @@ class Watchdog:
                 await ReadOnly()
             if not stalled():
                 self.waiting.pop(name, None)
-                await First(Edge(valid), Edge(ready))
+                await First(valid.value_change, ready.value_change)
                 continue
             start = self.waiting.setdefault(name, self.cycle())
             limit = self._limit(name)
@@ -89,7 +89,7 @@ class Watchdog:
                             f"{valid._name} high without {ready._name} for {limit} cycles "
                             f"(now cycle {self.cycle()}){self._pending(name)}")
             timer = Timer(left * self.period, unit="ns")
-            await First(timer, Edge(valid), Edge(ready))
+            await First(timer, valid.value_change, ready.value_change)
 
     # ---- beats and the deadline -----------------------------------------------------------
     def beats(self, name: str, expected: int) -> Beats:
@@ -97,9 +97,15 @@ class Watchdog:
         self.counts.append(b)
         return b
 
-    def bound(self, expected: int, what: str) -> int:
-        """Arm (or re-arm) the test's deadline: expected x MARGIN + SLACK cycles from now."""
+    def bound(self, expected: int, what: str, extend: bool = False) -> int:
+        """Arm (or re-arm) the test's deadline: expected x MARGIN + SLACK cycles from now.
+        extend: keep a later deadline already armed (parallel parts of one test)."""
         cycles = int(expected) * MARGIN + SLACK
+        end = self.cycle() + cycles
+        if extend and self._deadline is not None and not self._deadline.done() \
+                and self._end >= end:
+            return self._end - self.cycle()
+        self._end = end
         if self._deadline is not None:
             self._deadline.cancel()
         self._bound_text = (f"{what}: expected {int(expected)} cycles x {MARGIN} + {SLACK} = "
