@@ -173,6 +173,27 @@ def test_cli_sim_json(setup, tmp_path, capsys):
     assert out["input"]["beats_accepted"] == 300 and out["input"]["cycles_per_beat"] >= 1
     assert set(out["overruns"]) == {"OVERRUN_CONV2", "OVERRUN_CONV3", "OVERRUN_CONV4",
                                     "OVERRUN_CONV5", "OVERRUN_OUT"}
+    # per-layer load: the paper schedule sweeps a channel with a vertex densely (9*dim/m*G^2
+    # + 9 cycles, test_u_sync_conv), an empty one in 2; every grid here has vertices
+    assert out["delta_t_cycles"] == {f"conv{k}": cfg.delta_t_cycles(k) for k in (2, 3, 4, 5)}
+    for g in out["grids"]:
+        assert g["busy_cycles"] == {f"conv{k}": cfg.sweep_cycles(k) + 9 for k in (2, 3, 4, 5)}
+    # the same run as text: one row per grid with latency in cycles and us and the load
+    rc = main(["sim", str(path), "--config", CONFIG, "--seed", "1", "--stall", "1:2",
+               "--verilator-flags", " ".join(B.QUICK_FLAGS)])
+    text = capsys.readouterr().out.splitlines()
+    assert rc == 0 and text[-1].startswith("verdict: bit-exact with golden")
+    head = next(i for i, ln in enumerate(text) if ln.startswith("segment"))
+    for g, row in zip(out["grids"], text[head + 1:]):
+        f = row.split()
+        assert int(f[5].replace(",", "")) == g["latency_cycles"]
+        assert float(f[6]) == pytest.approx(g["latency_us"], abs=0.06)
+        assert f[7:11] == [f"{g['busy_cycles'][f'conv{k}'] / cfg.delta_t_cycles(k):.0%}"
+                           for k in (2, 3, 4, 5)]
+    assert any(ln.startswith("input: 300 beats accepted") for ln in text)
+    # pace max closes periods faster than real time, so overruns may count: text = JSON
+    assert "overruns: " + ", ".join(f"{k[8:].lower()} {v}" for k, v in out["overruns"].items()) \
+        in text
 
 
 def test_cli_sim_bad_pace(capsys):

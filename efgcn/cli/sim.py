@@ -64,6 +64,8 @@ def _run(args) -> int:
     gold = pipeline.run(cfg, params, beats=beats)
     verdict = native.golden_verdict(cfg, params, beats, res, golden_run=gold)
     timing = native.grid_timing(cfg, beats, res)
+    busy = native.layer_busy(cfg, gold)
+    dt = {k: cfg.delta_t_cycles(k) for k in (2, 3, 4, 5)}
     us = 1e6 / cfg.clock_hz
     acc = res.accept_cycles[res.accept_cycles != native.NEVER].astype("int64")
     span = int(acc[-1] - acc[0]) if len(acc) > 1 else 0
@@ -77,7 +79,11 @@ def _run(args) -> int:
         "grids": [{"segment": t.seg, "period": t.period, "close_beat": t.close_beat,
                    "close_cycle": t.close_cycle, "first_out_cycle": t.first_cycle,
                    "last_out_cycle": t.last_cycle, "latency_cycles": t.latency_cycles,
-                   "latency_us": t.latency_cycles * us} for t in timing],
+                   "latency_us": t.latency_cycles * us,
+                   "busy_cycles": {f"conv{k}": v for k, v in
+                                   busy.get((t.seg, t.period), {}).items()}}
+                  for t in timing],
+        "delta_t_cycles": {f"conv{k}": v for k, v in dt.items()},
         "input": {"beats_accepted": int(len(acc)), "cycles_first_to_last": span,
                   "cycles_per_beat": cadence, "stall_cycles": res.stats["input_stall_cycles"]},
         "overruns": overruns, "registers": res.registers,
@@ -94,10 +100,17 @@ def _run(args) -> int:
               + f": {len(timing)} grids in {res.cycles:,} cycles")
         if timing:
             print("segment  period  close beat  close cycle  last out cycle  latency [cycles]  "
-                  "latency [us]")
+                  "latency [us]  busy/dT conv2 conv3 conv4 conv5")
         for t in timing:
+            b = busy.get((t.seg, t.period), {})
+            load = " ".join(f"{b.get(k, 0) / dt[k]:5.0%}" for k in (2, 3, 4, 5))
             print(f"{t.seg:7d} {t.period:7d} {t.close_beat:11d} {t.close_cycle:12d} "
-                  f"{t.last_cycle:15d} {t.latency_cycles:17,d} {t.latency_cycles * us:13.1f}")
+                  f"{t.last_cycle:15d} {t.latency_cycles:17,d} {t.latency_cycles * us:13.1f}"
+                  f"          {load}")
+        if timing:
+            print("busy/dT: a layer's largest busy cycles on one channel of the period "
+                  "(efgcn.cycle_model, as the RTL tests assert) over its channel period dT = "
+                  + ", ".join(f"conv{k} {v:,}" for k, v in dt.items()) + " cycles")
         if cadence is not None:
             print(f"input: {len(acc)} beats accepted, {cadence:.2f} cycles/beat sustained "
                   f"({cfg.clock_hz / cadence / 1e6:.2f} M beats/s at {cfg.clock_hz / 1e6:g} MHz), "
