@@ -197,10 +197,10 @@ def load_map(root: Path) -> dict[str, dict]:
 
 
 # ---- running ------------------------------------------------------------------------------
-_BUILD_ERROR = re.compile(r"%Error: Exiting due to|syntax error|error\(s\) during elaboration|"
-                          r"I give up|Unknown module type")
+_BUILD_ERROR = re.compile(r"%Error: Exiting due to|native build failed|syntax error|"
+                          r"error\(s\) during elaboration|I give up|Unknown module type")
 _COCOTB_FAIL = re.compile(r"\*\*\s+(\S+)\s+FAIL\b")
-_PYTEST_FAIL = re.compile(r"^FAILED (\S+)", re.M)
+_PYTEST_FAIL = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)      # a test, or its fixture
 
 
 @dataclasses.dataclass
@@ -405,10 +405,10 @@ def load_equivalent(root: Path) -> dict[str, str]:
     return out
 
 
-def update_doc(doc: Path, table: str) -> None:
+def update_doc(doc: Path, table: str, begin: str = DOC_BEGIN, end: str = DOC_END) -> None:
     """Replace the generated table between the markers in doc (they must be there)."""
     text = doc.read_text()
-    b, e = text.find(DOC_BEGIN), text.find(DOC_END)
+    b, e = text.find(begin), text.find(end)
     if b < 0 or e < b:
-        raise ValueError(f"{doc}: markers {DOC_BEGIN} ... {DOC_END} not found")
-    doc.write_text(text[:b + len(DOC_BEGIN)] + "\n" + table + text[e:])
+        raise ValueError(f"{doc}: markers {begin} ... {end} not found")
+    doc.write_text(text[:b + len(begin)] + "\n" + table + text[e:])

@@ -8,7 +8,9 @@ tests that own the file (tb/rtl_tests.toml) run on it; JSON + markdown table out
 
 The scratch clone is made (or refreshed) from this checkout's HEAD: commit first. Results are
 saved after every mutant; a rerun with the same --json skips the mutants already there.
---report-only rewrites the table in --doc from --json and tb/mutation_equivalent.toml.
+--report-only rewrites the table in --doc from --json and tb/mutation_equivalent.toml. Every
+run also rewrites --doc's coverage table (efgcn.rtl_coverage: tests per RTL module, simulators,
+presets, default suite vs EFGCN_LONG=1) from tb/rtl_tests.toml and pytest's collection.
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from efgcn import mutation
+from efgcn import mutation, rtl_coverage
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,6 +48,9 @@ def main() -> int:
         result = json.loads(out.read_text())
         table = mutation.markdown(result, mutation.load_equivalent(ROOT))
         mutation.update_doc(Path(a.doc), table)
+        files, core = rtl_coverage.load(ROOT)
+        cover = rtl_coverage.markdown(files, core, rtl_coverage.collect(ROOT, sys.executable))
+        mutation.update_doc(Path(a.doc), cover, rtl_coverage.DOC_BEGIN, rtl_coverage.DOC_END)
     except (ValueError, RuntimeError, OSError) as e:
         print(f"mutate_rtl: error: {e}", file=sys.stderr)
         return 1

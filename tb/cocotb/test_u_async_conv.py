@@ -346,6 +346,7 @@ def test_u_async_conv(sim, config):
 
 
 @pytest.mark.slow
+@pytest.mark.icarus
 @pytest.mark.parametrize("config", [c for c in DEFAULT_SUITE if c != ICARUS_VARIANT])
 def test_u_async_conv_icarus_all(config):
     from efgcn_tb.runner import run
