@@ -16,6 +16,7 @@ import json
 import os
 import random
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -286,6 +287,8 @@ def campaign(repo: Path, scratch: Path, files: list[str] | None, per_file: int, 
 
     for name in todo:
         tests, strong = tmap[name]["fast"], tmap[name].get("strong", [])
+        # every mutant rebuilds the simulators: so must the baseline its time limit comes from
+        shutil.rmtree(scratch / "sim_build", ignore_errors=True)
         base = run_tests(scratch, tests, timeout=1800, python=python)
         if base.status != "survived":
             raise RuntimeError(f"baseline of {name} does not pass ({base.status}: {base.by})")
@@ -309,6 +312,7 @@ def campaign(repo: Path, scratch: Path, files: list[str] | None, per_file: int, 
                 if o.status == "survived" and strong:
                     if "strong_seconds" not in result["baseline"][name]:
                         path.write_text(original)
+                        shutil.rmtree(scratch / "sim_build", ignore_errors=True)
                         sb = run_tests(scratch, strong, timeout=3600, python=python)
                         if sb.status != "survived":
                             raise RuntimeError(f"baseline of {name}'s strong tests does not "
