@@ -197,6 +197,8 @@ class FmTB(TB):
         return (self._last, int(d.c_cur_o.value), int(d.c_prev_o.value))
 
     async def start(self) -> None:
+        # the clear after reset walks every word once; a test re-arms its own bound after it
+        self.bound(self.depth, "reset and the clear of every word")
         await self.reset()
         self.p_words: dict[int, int] = {}     # words of block P's channel (clean after init)
         await wait_value(self.dut.init_o, 0)

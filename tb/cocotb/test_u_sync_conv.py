@@ -209,6 +209,8 @@ class ConvTB(TB):
                       for i, (c, lyr, m, skip, ov, _pack) in enumerate(insts)]
 
     async def start(self):
+        # each feature memory clears its g^2 words after reset (a test re-arms its own bound)
+        self.bound(max(c.g ** 2 for c in self.convs), "reset and the memories' clear")
         await self.reset()
         for c in self.convs:
             await wait_value(c.sig("init_o"), 0)
