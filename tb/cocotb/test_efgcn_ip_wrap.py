@@ -53,7 +53,8 @@ def guard(dut, expected: int, what: str, input_wait: int = 16):
     the s_axis input and AXI-Lite requests watched (input_wait: cycles the core may hold
     tready low)."""
     from efgcn_tb.clock import CLK_PERIOD_NS
-    from efgcn_tb.watchdog import Watchdog
+    from efgcn_tb.watchdog import Watchdog, apply_stuck
+    apply_stuck(dut)                        # EFGCN_TB_STUCK: a port held at 0 on purpose
     wd = Watchdog(dut.aclk, CLK_PERIOD_NS, dut._log)
     wd.watch("s_axis", dut.s_axis_tvalid, dut.s_axis_tready, 4 * input_wait)
     for ch in ("aw", "ar"):

@@ -18,6 +18,7 @@ from efgcn.golden import packing, pipeline, stream
 from efgcn_tb.channels import golden_params
 from efgcn_tb.clock import CLK_PERIOD_NS, TB
 from efgcn_tb.scoreboard import Scoreboard
+from efgcn_tb.watchdog import Stall
 
 REG = regmap.WORDS                  # word name -> word address (efgcn.regmap)
 OVERRUNS = regmap.OVERRUNS
@@ -184,7 +185,9 @@ class TopTB(TB):
         t_end = self.now() + limit
         while len(self.bursts) < n:
             left = t_end - self.now()
-            assert left > 0, f"only {len(self.bursts)} of {n} grids after {limit} cycles"
+            if left <= 0:
+                raise Stall(f"watchdog: only {len(self.bursts)} of {n} grids after {limit} "
+                            f"cycles{self.wd.pending()}")
             self.grid_event.clear()
             await First(self.grid_event.wait(), Timer(left * CLK_PERIOD_NS, "ns"))
 

@@ -87,7 +87,7 @@ class Watchdog:
             if left <= 0:
                 raise Stall(f"watchdog: handshake {name!r} stalled at cycle {start}: "
                             f"{valid._name} high without {ready._name} for {limit} cycles "
-                            f"(now cycle {self.cycle()}){self._pending(name)}")
+                            f"(now cycle {self.cycle()}){self.pending(name)}")
             timer = Timer(left * self.period, unit="ns")
             await First(timer, valid.value_change, ready.value_change)
 
@@ -116,9 +116,10 @@ class Watchdog:
     async def _expire(self, cycles: int) -> None:
         await Timer(cycles * self.period, unit="ns")
         raise Stall(f"watchdog: test bound passed at cycle {self.cycle()} ({self._bound_text})"
-                    f"{self._pending()}")
+                    f"{self.pending()}")
 
-    def _pending(self, skip: str = "") -> str:
+    def pending(self, skip: str = "") -> str:
+        """What still waits (handshakes, TB waits, short beat counts), as '; ...' text."""
         lines = [f"handshake {n!r} waiting since cycle {c}" for n, c in self.waiting.items()
                  if n != skip]
         lines += [f"TB waiting for {w} since cycle {c}" for w, c in self.tb_waits.items()]
@@ -190,7 +191,9 @@ def expect_stall(run, handshake: str | None, port: str, wall_s: float, **run_kwa
                          r"not received|TB waiting for)", msg), \
             f"not the watchdog's bound: {msg[:300]}"
     else:
-        m = re.search(r"watchdog: handshake '([^']+)' stalled at cycle \d+", msg)
+        # the handshake's own limit, or a deadline (test bound, a wait's limit) that names it
+        m = re.search(r"watchdog: handshake '([^']+)' stalled at cycle \d+", msg) or \
+            re.search(r"watchdog: .*handshake '([^']+)' waiting since cycle \d+", msg)
         assert m, f"not the watchdog's stall: {msg[:300]}"
         assert m.group(1) == handshake, f"stalled handshake {m.group(1)!r}, not {handshake!r}"
     took = float(case.get("time", "inf"))
