@@ -611,8 +611,12 @@ def test_efgcn_top_dense_budget(config):
             env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
 
-@pytest.mark.parametrize("config,stim", [("s-128-100ms", "random"), ("b-128-100ms", "sample"),
-                                         ("l-128-100ms", "random"), ("s-256-50ms", "sample")])
+# The default suite runs two paper-size presets under cocotb (beta 128 and 256); every preset
+# runs bit-exact on a whole window in the native regression (tests/test_native_regression.py),
+# so the random-stimulus two wait for EFGCN_LONG (the tiny runs keep random stimulus).
+@pytest.mark.parametrize("config,stim", [
+    pytest.param("s-128-100ms", "random", marks=pytest.mark.slow), ("b-128-100ms", "sample"),
+    pytest.param("l-128-100ms", "random", marks=pytest.mark.slow), ("s-256-50ms", "sample")])
 def test_efgcn_top_preset(config, stim):
     """Full pipeline on the paper's configurations, one output period each (the dense sweeps
     make a grid cost 8-16 channel sweeps): a random DVS-like stream or the first period of a
