@@ -49,11 +49,11 @@ from cocotb.triggers import ReadOnly
 from efgcn import regmap
 from efgcn.golden import packing, pipeline
 from efgcn.hw import rtl_files
+from efgcn.sim.streams import advance_to_period_end, dense_events
 from efgcn_tb.top_build import build_dir, run_top, top_args
 from efgcn_tb.top_driver import (CORE_ID, OVERRUNS, REG, TopTB, check_predictions, cycle_budget,
                                  expected_counters, max_sweep)
-from efgcn_tb.top_stimulus import (advance_to_period_end, dense_events, heartbeats,
-                                   random_stream, reset_beat, synth_sample)
+from efgcn_tb.top_stimulus import heartbeats, random_stream, reset_beat, synth_sample
 
 
 # ---- tests ----------------------------------------------------------------------------------

@@ -13,8 +13,9 @@ import numpy as np
 from cocotb.triggers import FallingEdge, RisingEdge
 
 from efgcn.golden import packing
+from efgcn.sim.streams import advance_to_period_end, dense_events
 from efgcn_tb.top_driver import OVERRUNS, TopTB, check_predictions, cycle_budget
-from efgcn_tb.top_stimulus import advance_to_period_end, dense_events, realistic_events
+from efgcn_tb.top_stimulus import realistic_events
 
 
 def watch_busy(dut, tb) -> dict[int, list[int]]:

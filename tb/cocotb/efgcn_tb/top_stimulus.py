@@ -1,5 +1,6 @@
 """Input streams for efgcn_top (64-bit beats, efgcn.golden.packing): DVS-like random streams,
-synthetic-dataset samples, heartbeats, dense and realistic worst cases. Used by
+synthetic-dataset samples, heartbeats, one output period of realistic events (the dense
+worst case and the period-end ADVANCE are efgcn.sim.streams'). Used by
 tb/cocotb/test_efgcn_top.py, the benches (efgcn_tb.top_bench) and the debug aids."""
 from __future__ import annotations
 
@@ -16,13 +17,6 @@ def random_stream(cfg, n: int, seed: int, windows: float = 1.5) -> np.ndarray:
     ev = synthetic_events(cfg, n, seed=seed, rate_hz=rate)
     beats = packing.pack_events(ev)
     return np.concatenate([beats, advance_to_period_end(cfg, int(ev["t"][-1]))])
-
-
-def advance_to_period_end(cfg, t_us: int) -> np.ndarray:
-    per = cfg.tick_us * cfg.ticks_per_output                   # Fraction, TW/4
-    k = int(t_us / per)
-    t_end = int(-(-(k + 1) * per // 1))                        # ceil: tick reaches the next k
-    return packing.pack_input([packing.KIND_ADVANCE], [t_end], [0], [0], [0])
 
 
 def reset_beat() -> np.ndarray:
@@ -64,29 +58,6 @@ def heartbeats(cfg, beats: np.ndarray) -> np.ndarray:
     hb = packing.pack_input(np.full(len(hb_t), packing.KIND_ADVANCE), hb_t, 0 * hb_t, 0 * hb_t,
                             0 * hb_t)
     return np.insert(beats, pos, hb)
-
-
-def dense_events(cfg, channels, seed: int = 0) -> np.ndarray:
-    """One event in every pool1 cell (every vertex of conv2..conv5 present: the latency
-    schedules' worst case) in each of the given pool1 channel indices (of period 0), at
-    random pixels of the cell and times spread over the channel, time-sorted."""
-    from efgcn.events import make_events
-    rng = np.random.default_rng(seed)
-    g = cfg.beta // 4
-    ch_us = cfg.tick_us * 4
-    xs, ys, ts = [], [], []
-    for c in channels:
-        t0, t1 = int(-(-(c * ch_us) // 1)) + 1, int((c + 1) * ch_us) - 1
-        cells = rng.permutation(g * g)
-        # a random sensor pixel of the cell: x with floor(x * beta / W) // 4 == cell x
-        for out, cc, w in ((xs, cells % g, cfg.sensor_w), (ys, cells // g, cfg.sensor_h)):
-            lo = -(-4 * cc * w // cfg.beta)
-            hi = -(-4 * (cc + 1) * w // cfg.beta)          # exclusive
-            out.append(lo + (rng.random(g * g) * (hi - lo)).astype(np.int64))
-        ts.append(np.sort(rng.integers(t0, t1, g * g)))
-    x, y, t = (np.concatenate(v).astype(np.int64) for v in (xs, ys, ts))
-    order = np.argsort(t, kind="stable")
-    return make_events(x[order], y[order], t[order], rng.integers(0, 2, len(t)))
 
 
 def realistic_events(cfg, rate_hz: float, seed: int = 0) -> np.ndarray:
