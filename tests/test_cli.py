@@ -277,8 +277,11 @@ def test_broken_pipe_to_head_is_quiet(evt):
 def test_ctrl_c_prints_one_line_and_exits_130(tmp_path):
     fifo = tmp_path / "never.evt"
     os.mkfifo(fifo)                             # reading blocks until we interrupt it
+    # a terminal's Ctrl-C: SIGINT at its default in the child, even where this test process
+    # inherited it ignored (a child of such a process keeps ignoring it: the run hangs)
     p = subprocess.Popen([*EFGCN, "events", "info", str(fifo)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while True:                                 # wait until efgcn has the FIFO open for reading
         try:

@@ -157,7 +157,9 @@ def test_sigint_during_train_is_one_line_and_keeps_the_checkpoint(tiny, tmp_path
                           "--batch-size", "12", "--max-train", "12", "--max-test", "6",
                           "--no-golden", "--no-progress", "--cache", tc.cache,
                           "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         # a terminal's Ctrl-C even where this process inherited SIGINT ignored
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         t0 = time.time()
         while not (out / "checkpoint.pt").exists():
