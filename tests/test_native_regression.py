@@ -61,7 +61,17 @@ def check(cfg, qp, beats, res):
     return gold
 
 
-@pytest.mark.parametrize("name", sorted(FULL_WINDOW))
+# The default suite runs one preset per kind of shape (both tiny sizes, the Base preset at
+# 1.35 M events/s, the fast-cadence variant, a 6-bit one); the other presets of the same
+# RTL parameters at other sizes and rates wait for EFGCN_LONG (35 min of default suite
+# otherwise, on 2 cores).
+DEFAULT_WINDOWS = {"tiny-32", "tiny-64", "b-128-100ms", "b-128-100ms-ii4-skip-overlap",
+                   "s-128-100ms-6bit"}
+
+
+@pytest.mark.parametrize("name", [n if n in DEFAULT_WINDOWS else
+                                  pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(FULL_WINDOW)])
 def test_full_window(name):
     """One whole TIME_WINDOW at a paper event rate, then an ADVANCE that closes its last
     period: 4 grids (or 5 when the window straddles a period), every beat and counter exact."""
@@ -76,7 +86,8 @@ def test_full_window(name):
     assert any((g != zp5).any() for _, _, g in gold.grids), "stimulus too weak: grids all zp5"
 
 
-@pytest.mark.parametrize("name", DENSE)
+@pytest.mark.parametrize("name", [DENSE[0], *(pytest.param(n, marks=pytest.mark.slow)
+                                               for n in DENSE[1:])])
 def test_dense_realtime(name):
     """Every pool1 cell of every channel of two output periods, paced in real time: every
     beat exact and no overrun anywhere (each layer keeps within its channel period)."""
@@ -95,6 +106,7 @@ def test_dense_realtime(name):
     assert acc[len(ev) - 1] - acc[0] >= span_us * cfg.clock_hz // 1_000_000
 
 
+@pytest.mark.slow                   # 100 windows: 2 min of a core
 def test_soak():
     """SOAK_WINDOWS consecutive windows of synthetic-dataset events on a paper-size preset
     at full speed: every grid and every counter (events, channels, grids, 64-bit) exact."""

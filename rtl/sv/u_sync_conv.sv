@@ -404,6 +404,17 @@ module u_sync_conv #(
   assign unused_prev_adj = ^rd_prev_i[17:0];
 
   // ---- stage 2..5: weights, MACs, requantisers -----------------------------------------------
+  // The datapath (the registers below, the MACs, the requantisers) loads only for items with a
+  // present message (va || vb): stage 6 ignores the results of the others (a, b = 0 below),
+  // so an absent vertex or neighbour costs no arithmetic; the registers hold instead (clock
+  // enables; in simulation Verilator skips the arithmetic in those cycles).
+  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p;     // stage s (2..6) at bit s-2 (below)
+  logic dv1, dv2, dv3, dv4, dv5;                 // stage s holds an item with a message
+  assign dv1 = v_q[1] && (va1 || vb1);
+  assign dv2 = v_q[2] && (va_p[0] || vb_p[0]);
+  assign dv3 = v_q[3] && (va_p[1] || vb_p[1]);
+  assign dv4 = v_q[4] && (va_p[2] || vb_p[2]);
+  assign dv5 = v_q[5] && (va_p[3] || vb_p[3]);
   logic [M*LW-1:0] wq;
   logic [9*K-1:0]  ina2, inb2;
 
@@ -419,17 +430,6 @@ module u_sync_conv #(
     assign unused_g1 = ^g1;
   end
 
-  // The datapath (these registers, the MACs, the requantisers) loads only for items with a
-  // present message (va || vb): stage 6 ignores the results of the others (a, b = 0 below),
-  // so an absent vertex or neighbour costs no arithmetic; the registers hold instead (clock
-  // enables; in simulation Verilator skips the arithmetic in those cycles).
-  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p;     // stage s (2..6) at bit s-2 (below)
-  logic dv1, dv2, dv3, dv4, dv5;                 // stage s holds an item with a message
-  assign dv1 = v_q[1] && (va1 || vb1);
-  assign dv2 = v_q[2] && (va_p[0] || vb_p[0]);
-  assign dv3 = v_q[3] && (va_p[1] || vb_p[1]);
-  assign dv4 = v_q[4] && (va_p[2] || vb_p[2]);
-  assign dv5 = v_q[5] && (va_p[3] || vb_p[3]);
 
   always_ff @(posedge clk_i) begin
     if (en && dv1) begin

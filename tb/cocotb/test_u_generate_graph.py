@@ -671,8 +671,9 @@ def sim_args(config: str | None = None) -> dict:
 
 CASES = [
     ("verilator", "tiny-32", None),
-    ("verilator", "tiny-64", None),
-    ("verilator", "b-128-100ms", QUICK),
+    # the larger shapes of the same RTL (100 s each on Verilator): EFGCN_LONG
+    pytest.param("verilator", "tiny-64", None, marks=pytest.mark.slow),
+    pytest.param("verilator", "b-128-100ms", QUICK, marks=pytest.mark.slow),
     # faster cadences (-ii<N>): a banked NM, 2 (II = 8) and 4 (II = 4) banks
     ("verilator", "tiny-32-ii8", QUICK),
     ("verilator", "tiny-32-ii4", None),

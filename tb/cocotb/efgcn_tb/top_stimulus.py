@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from efgcn.golden import packing
+from efgcn.sim.streams import advance_to_period_end
 
 
 def random_stream(cfg, n: int, seed: int, windows: float = 1.5) -> np.ndarray:
