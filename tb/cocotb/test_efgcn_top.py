@@ -752,5 +752,7 @@ def test_efgcn_top_stuck_input():
     args["build_dir"] = build_dir("tiny-32", "icarus", 1, "stuck")
     args["extra_env"].update(EFGCN_TOP_EVENTS="150", EFGCN_TOP_PERIODS="1",
                              EFGCN_TOP_STIM="random")
-    expect_stall(run, "s_axis", "s_axis_tready", wall_s=60, module="efgcn_top",
+    # Icarus simulates the whole core: about 40 s alone, 86 s beside the rest of the default
+    # suite on 2 cores (22 Dec 2026); the bound is what matters, the wall limit has slack
+    expect_stall(run, "s_axis", "s_axis_tready", wall_s=180, module="efgcn_top",
                  test_module="test_efgcn_top", sim="icarus", testcase="full_pipeline", **args)
