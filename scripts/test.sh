@@ -8,6 +8,8 @@ py="$here/.venv/bin/python"
 [ -x "$py" ] || { echo "run scripts/setup.sh first" >&2; exit 1; }
 PYTHON="$py" bash scripts/lint.sh
 markers="not slow"                       # also pyproject's addopts: a bare pytest agrees
-[ "${EFGCN_LONG:-0}" = 1 ] && markers="slow or not slow"
+timeout=900                              # per test, seconds (pyproject: pytest-timeout)
+if [ "${EFGCN_LONG:-0}" = 1 ]; then markers="slow or not slow"; timeout=7200; fi
+timeout="${EFGCN_TEST_TIMEOUT:-$timeout}"
 # worksteal: an idle worker takes tests queued on the other (long simulations end the run)
-"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" --dist worksteal --durations=25 -m "$markers" "$@"
+"$py" -m pytest -q -n "${EFGCN_JOBS:-2}" --dist worksteal --durations=25 --timeout="$timeout" -m "$markers" "$@"
