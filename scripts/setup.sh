@@ -5,11 +5,14 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 venv="${EFGCN_VENV:-$here/.venv}"
 
-# Debian packages the flow needs: Icarus (second simulator), tclsh (Vivado-flow check), make.
+# Debian packages the flow needs: Icarus (second simulator), tclsh (Vivado-flow check), make,
+# ccache.
 missing=()
 command -v iverilog >/dev/null 2>&1 || missing+=(iverilog)
 command -v tclsh >/dev/null 2>&1 || missing+=(tcl)
 command -v make >/dev/null 2>&1 || missing+=(make)
+# ccache: Verilator builds reuse its runtime objects (efgcn/sim/build.py OBJCACHE)
+command -v ccache >/dev/null 2>&1 || missing+=(ccache)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then sudo_cmd=""; else sudo_cmd="sudo"; fi
   $sudo_cmd apt-get update -qq

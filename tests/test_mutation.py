@@ -91,3 +91,20 @@ def test_summary_counts_and_the_document(tmp_path):
     doc.write_text("no markers")
     with pytest.raises(ValueError):
         mutation.update_doc(doc, table)
+
+
+def test_the_recorded_campaign_is_the_documented_one():
+    """docs/verification.md carries exactly the table that docs/results/mutation.json and the
+    equivalence arguments give, every RTL file was mutated, and every survivor is argued."""
+    result = json.loads(RESULTS.read_text())
+    equivalent = mutation.load_equivalent(ROOT)
+    table = mutation.markdown(result, equivalent)
+    doc = (ROOT / "docs" / "verification.md").read_text()
+    assert mutation.DOC_BEGIN + "\n" + table + mutation.DOC_END in doc
+    files = {m["file"] for m in result["mutants"] if m["status"] != "stillborn"}
+    assert files == {p.name for p in (ROOT / mutation.RTL).glob("*.sv")}
+    unargued = [m["key"] for m in result["mutants"]
+                if m["status"] == "survived" and m["key"] not in equivalent]
+    assert not unargued, f"survivors neither killed nor argued: {unargued}"
+    survivors = {m["key"] for m in result["mutants"] if m["status"] == "survived"}
+    assert set(equivalent) <= survivors, f"arguments for no survivor: {set(equivalent) - survivors}"

@@ -2,6 +2,7 @@
 tiny-32, counters, pacing, back-pressure, per-grid timing, the comparator and the limits."""
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -253,3 +254,21 @@ def test_a_gap_beyond_2_31_us_on_the_rtl():
     v = native.check_against_golden(cfg, qp, beats, res, golden_run=gold)
     assert v.exact and v.golden_grids == len(res.bursts)
     assert res.registers["REFUSED_BACKWARDS"] == 0 and res.registers["EVENTS_IN"] == 600
+
+
+@pytest.mark.parametrize("no_ccache", ["", "1"])
+def test_verilator_builds_use_ccache_in_sim_build(monkeypatch, no_ccache):
+    """With ccache on PATH every Verilator build (cocotb and native) gets OBJCACHE=ccache and a
+    cache under sim_build/ (cold in a fresh clone); EFGCN_NO_CCACHE=1 leaves it out."""
+    for name in ("OBJCACHE", "CCACHE_DIR"):      # set, then removed: restored after the test
+        monkeypatch.setenv(name, "")
+        monkeypatch.delenv(name)
+    monkeypatch.setenv("EFGCN_NO_CCACHE", no_ccache)
+    monkeypatch.setattr(B.shutil, "which", lambda tool: f"/usr/bin/{tool}")
+    monkeypatch.setenv("MAKEFLAGS", "")
+    B.setup_verilator()
+    if no_ccache:
+        assert "OBJCACHE" not in os.environ
+    else:
+        assert os.environ["OBJCACHE"] == "ccache"
+        assert Path(os.environ["CCACHE_DIR"]) == B.ROOT / "sim_build" / "ccache"
