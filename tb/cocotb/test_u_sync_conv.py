@@ -20,8 +20,8 @@ producer that reports its progress row by row (p_open/p_first/p_rows): the conv 
 before the close, read only complete rows (checked at every read) and still give every
 record bit-exactly; in the other tests the TB never opens early, so they run as before.
 Record stalls come in bursts longer than the gap between records (a pipeline that does not
-freeze would lose one). Default suite: all tests on Verilator ("all" set), the mixed and
-overrun tests on Icarus ("small"); the other Icarus tests are slow. conv_bench runs only for
+freeze would lose one). Default suite: all tests on Verilator on the "default" set (14 of the
+27 instances of "all"); EFGCN_LONG adds "all" and the "small" set on Icarus. conv_bench runs only for
 scripts/bench_sync_half.py. The pytest entry and sim_args() are at the bottom.
 """
 from __future__ import annotations
@@ -466,6 +466,13 @@ SETS = {
             ("tiny-32", 2, 1, 2), ("tiny-32", 3, 8, 2), ("tiny-64", 5, 8, 2),
             ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1),
             ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
+    # the default suite's half of "all": every layer, m = 1..16, 6-bit, each SKIP level, the
+    # overlap and pack = 0, each at least once (the 27 of "all" run with EFGCN_LONG)
+    "default": [("tiny-32", 2, 1), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-32", 5, 8),
+                ("tiny-32-6bit", 2, 8), ("tiny-32", 3, 4, 1), ("tiny-64", 5, 8, 1),
+                ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 2, 1, 2),
+                ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1),
+                ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
     "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
                 ("tiny-64", 4, 2, 2, 1)],
     "one": [("tiny-32", 5, 8)],          # the shortest sweep: the stuck-handshake run
@@ -594,7 +601,8 @@ ICARUS_DEFAULT = "conv_mixed_channels,conv_overrun"
 
 
 @pytest.mark.parametrize("sim,spec,tests", [
-    ("verilator", "all", None),
+    ("verilator", "default", None),
+    pytest.param("verilator", "all", None, marks=pytest.mark.slow),
     pytest.param("icarus", "small", ICARUS_DEFAULT, marks=[pytest.mark.icarus, pytest.mark.slow]),
     pytest.param("icarus", "small", "conv_backpressure,conv_pipeline_channels,conv_overlap_rows",
                  marks=[pytest.mark.icarus, pytest.mark.slow]),
