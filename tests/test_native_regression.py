@@ -106,6 +106,28 @@ def test_dense_realtime(name):
     assert acc[len(ev) - 1] - acc[0] >= span_us * cfg.clock_hz // 1_000_000
 
 
+def test_idle_waits_for_a_queued_burst():
+    """STATUS.idle, where the harness ends a run, must not rise while the event half works
+    through events queued in its input FIFO: FIFO_DEPTH events of one pool1 channel back to
+    back, then the ADVANCE that closes the period. The queue takes FIFO_DEPTH * II cycles after
+    the last handshake, more than IDLE_QUIET, so an idle that missed the event half's busy
+    (u_event_half busy_o) would end the run before the grid comes out."""
+    from efgcn.events import make_events
+    cfg, qp, nb = built("b-128-100ms")
+    quiet = cfg.beta ** 2 // 2 + 4 * cfg.ii + 64             # efgcn_core_regs IDLE_QUIET
+    n = cfg.fifo_depth
+    assert n * cfg.ii > 1.5 * quiet, "the queue would not outlast the quiet time"
+    rng = np.random.default_rng(5)
+    t = np.sort(rng.integers(1, int(cfg.tick_us * 4) - 1, n))   # pool1 channel 0 only
+    ev = make_events(rng.integers(0, cfg.sensor_w, n), rng.integers(0, cfg.sensor_h, n), t,
+                     rng.integers(0, 2, n))
+    beats = streams.with_flush(cfg, ev)
+    res = native.run(cfg, qp, beats, native_build=nb)
+    acc = res.accept_cycles.astype(np.int64)
+    assert acc[n - 1] - acc[0] < n * cfg.ii // 4, "the burst was not queued"
+    check(cfg, qp, beats, res)
+
+
 @pytest.mark.slow                   # 100 windows: 2 min of a core
 def test_soak():
     """SOAK_WINDOWS consecutive windows of synthetic-dataset events on a paper-size preset
