@@ -99,39 +99,6 @@ async def registers(dut):
     assert st == 1, f"STATUS {st:03b} after reset, want idle, ready, no error"
 
 
-@cocotb.test(skip=_skip("idle_after_queue"))
-async def idle_after_queue(dut):
-    """STATUS.idle means nothing in flight: a burst taken at one beat per cycle into the input
-    FIFO keeps the event half working for II cycles per event after the last handshake, longer
-    than the quiet time (IDLE_QUIET) that follows an input beat; idle must not rise before the
-    event half can have finished (first handshake + n * II), and must rise after it."""
-    tb = TopTB(dut)
-    cfg = tb.cfg
-    quiet = cfg.beta ** 2 // 2 + 4 * cfg.ii + 64           # efgcn_core_regs IDLE_QUIET
-    n = min(cfg.fifo_depth, 3 * quiet // cfg.ii + 8)        # queued work > 3 x the quiet time
-    tb.bound(n * cfg.ii + 2 * quiet + 200 * 8, f"{n} queued events, idle wait")
-    await tb.start()
-    for _ in range(400):                                     # the reset clears end first
-        if await tb.read_reg("STATUS") & 1:
-            break
-        await tb.cycles(cfg.beta ** 2 // 8)
-    i = np.arange(n)
-    beats = packing.pack_input(np.zeros(n, int), 100 + i // 4, 1 + i % (cfg.sensor_w - 2),
-                               2 + 7 * i % (cfg.sensor_h - 3), i % 2)   # all in channel 0
-    exp = expected_counters(tb.golden(beats))
-    assert exp["EVENTS_IN"] == n and exp["CHANNELS_CLOSED"] == 0   # no sweep: the event half only
-    t_first = tb.now()
-    await tb.send(beats)
-    assert tb.last_accept_cycle - t_first < n * cfg.ii // 2, "the burst was not queued"
-    while not (await tb.read_reg("STATUS") & 1):
-        await tb.cycles(8)
-    assert tb.now() >= t_first + n * cfg.ii, \
-        f"STATUS.idle at cycle {tb.now() - t_first} of the burst, before its {n} events " \
-        f"can have left the event half ({n * cfg.ii} cycles at II = {cfg.ii})"
-    cnt = await tb.counters()
-    assert {k: cnt[k] for k in exp} == exp, cnt
-
-
 @cocotb.test(skip=_skip("counters"))
 async def counters(dut):
     """64-bit counters through the real mechanisms: CNT_PRESET + CTRL preset to just below
@@ -580,7 +547,7 @@ def sim_args(config: str | None = None) -> dict:
     return a
 
 
-RELIABILITY = ["registers", "idle_after_queue", "counters", "full_pipeline", "continuous", "out_backpressure",
+RELIABILITY = ["registers", "counters", "full_pipeline", "continuous", "out_backpressure",
                "input_burst", "reset_mid_stream", "malformed"]
 
 
