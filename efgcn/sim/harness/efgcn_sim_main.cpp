@@ -22,8 +22,8 @@
 // "at cycle c" happens at rising edge c (valid and ready both high just before it).
 //
 // The run ends once every beat is accepted, no output burst is open and STATUS.idle reads 1
-// (polled over AXI-Lite every P cycles once the input is consumed). Then every register of
-// the map is read over AXI-Lite. Files written to DIR:
+// (polled over AXI-Lite every P cycles throughout; idle with output pending fails, exit 5).
+// Then every register of the map is read over AXI-Lite. Files written to DIR:
 //   out_beats.u64      every m_axis beat, in order
 //   accept_cycles.u64  per input beat, the cycle of its handshake (2^64-1: never accepted)
 //   grid_cycles.u64    per output burst, (cycle of its first beat, cycle of its last beat)
@@ -32,7 +32,8 @@
 //                       from the generated efgcn_regmap.h; the counters after a CTRL
 //                       snapshot write, as software reads them)
 // Exit status: 0 done; 2 bad arguments or input file; 3 cycle limit reached (stderr names
-// what was pending); 4 a protocol error on m_axis (tlast not at the burst length).
+// what was pending); 4 a protocol error on m_axis (tlast not at the burst length); 5 STATUS.idle
+// read 1 while output was pending (polled every P cycles throughout the run).
 #include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
@@ -189,14 +190,22 @@ class Bench {
     reset();
     next_at_ = earliest(0, 0);
     while (true) {
-      bool input_done = next_ == beats_.size();
-      if (input_done && open_.empty()) {
-        // poll STATUS only while the input is consumed and no burst is half out
-        if (cycle_ - last_poll_ >= a_.poll) {
-          last_poll_ = cycle_;
-          status_ = read_reg(EFGCN_REG_STATUS);
-          if ((status_ & 1) && next_ == beats_.size() && open_.empty()) break;
+      // STATUS every P cycles: the run ends on idle once the input is consumed and no burst is
+      // half out; idle while output is pending (a burst half out or m_axis_tvalid high) is a
+      // core error, since an output beat keeps the core busy for IDLE_QUIET cycles (far more
+      // than the few cycles of the read)
+      if (cycle_ - last_poll_ >= a_.poll) {
+        last_poll_ = cycle_;
+        bool out_pending = !open_.empty() || top_->m_axis_tvalid;
+        status_ = read_reg(EFGCN_REG_STATUS);
+        if ((status_ & 1) && out_pending) {
+          std::fprintf(stderr, "efgcn_sim: STATUS.idle read 1 at cycle %" PRIu64 " with output "
+                       "pending (%zu beats of burst %zu out, m_axis_tvalid %u)\n", cycle_,
+                       open_.size(), grid_cycles_.size() / 2, unsigned(top_->m_axis_tvalid));
+          write_files();
+          return 5;
         }
+        if ((status_ & 1) && next_ == beats_.size() && open_.empty()) break;
       }
       tick();
       if (a_.max_cycles && cycle_ >= a_.max_cycles) return limit_reached();
