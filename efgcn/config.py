@@ -211,6 +211,12 @@ class Config:
         m = self.m(layer) if m is None else m
         return 9 * self.dim(layer) // m
 
+    @property
+    def idle_quiet_cycles(self) -> int:
+        """Quiet cycles after the last input beat before STATUS.idle may read 1: the event
+        half's latency and its NM clear (efgcn_core_regs IDLE_QUIET, the same formula)."""
+        return self.beta * self.beta // 2 + 4 * self.ii + 64
+
     def sweep_cycles(self, layer: int, m: int | None = None) -> int:
         """Dense sweep of one channel: CC_t = 9 * dim / m * SIZE^2 (paper Eq. 9)."""
         return self.cycles_per_vertex(layer, m) * self.size(layer) ** 2

@@ -262,3 +262,13 @@ def test_one_configuration_grammar(capsys):
             get_config(bad)
     assert main(["config", "show", "tiny-64-6bit"]) == 0
     assert "tiny-64-6bit" in capsys.readouterr().out
+
+
+def test_idle_quiet_is_the_rtl_formula():
+    """efgcn.config's idle_quiet_cycles is efgcn_core_regs' IDLE_QUIET, on every preset."""
+    sv = (Path(__file__).resolve().parents[1] / "rtl" / "sv" / "efgcn_core_regs.sv").read_text()
+    expr = re.search(r"localparam int IDLE_QUIET = ([^;]+);", sv).group(1)
+    for name in PRESETS:
+        cfg = get_config(name)
+        want = eval(expr.replace("/", "//"), {"BETA": cfg.beta, "II": cfg.ii})
+        assert cfg.idle_quiet_cycles == want, name

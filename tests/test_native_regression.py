@@ -114,9 +114,8 @@ def test_idle_waits_for_a_queued_burst():
     (u_event_half busy_o) would end the run before the grid comes out."""
     from efgcn.events import make_events
     cfg, qp, nb = built("b-128-100ms")
-    quiet = cfg.beta ** 2 // 2 + 4 * cfg.ii + 64             # efgcn_core_regs IDLE_QUIET
     n = cfg.fifo_depth
-    assert n * cfg.ii > 1.5 * quiet, "the queue would not outlast the quiet time"
+    assert n * cfg.ii > 1.5 * cfg.idle_quiet_cycles, "the queue would not outlast the quiet time"
     rng = np.random.default_rng(5)
     t = np.sort(rng.integers(1, int(cfg.tick_us * 4) - 1, n))   # pool1 channel 0 only
     ev = make_events(rng.integers(0, cfg.sensor_w, n), rng.integers(0, cfg.sensor_h, n), t,

@@ -281,7 +281,7 @@ def test_idle_never_reads_1_while_output_is_held(setup):
     grid over, longer than IDLE_QUIET (an idle that counted only FM5 would rise). Real-time
     pace keeps the grids apart (no output overrun), so the output is still bit-exact."""
     cfg, qp, nb = setup
-    assert 4000 > cfg.beta ** 2 // 2 + 4 * cfg.ii + 64 + 2 * 1024     # IDLE_QUIET + 2 polls
+    assert 4000 > cfg.idle_quiet_cycles + 2 * 1024                   # + two STATUS polls
     ev = synthetic_events(cfg, 300, seed=7, rate_hz=300 / (cfg.time_window_us * 1e-6))
     beats = streams.with_flush(cfg, ev)
     res = native.run(cfg, qp, beats, pace="realtime", stall=(4000, 4010), native_build=nb)

@@ -45,7 +45,7 @@ module efgcn_core_regs
   input  wire logic [31:0]      reg_wdata_i
 );
 
-  localparam int IDLE_QUIET = BETA * BETA / 2 + 4 * II + 64;
+  localparam int IDLE_QUIET = BETA * BETA / 2 + 4 * II + 64;   // efgcn.config idle_quiet_cycles
   localparam int QW = $clog2(IDLE_QUIET + 1);
 
   initial begin
