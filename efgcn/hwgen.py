@@ -187,6 +187,42 @@ def weight_rom_text(lp, m: int) -> str:
     return "".join(lines)
 
 
+CONV1_TPOS_BITS = 19           # |w1*pos(dx) + w2*pos(dy)| <= 2 * 256 * 256 = 2^17
+
+
+def conv1_term_tables(cfg: Config, qp) -> list[str]:
+    """conv1's messages as two tables (u_ac_unit adds one entry of each, no multiplier):
+    CONV1_TPOS, entry m (slot m; m = N_SLOTS, the self loop, is 0), neuron o:
+        w[o][1] * pos(dx_m) + w[o][2] * pos(dy_m),     pos(d) = sign(d) * POS1[|d|]
+    CONV1_TB, entry e = {self, p, dt} (4 bits), neuron o:
+        bias[o] + w[o][0] * pol_code[p] - (0 if self else w[o][3] * DTC1[dt])
+    Computed here from the quantised parameters, not by the golden model, which sums the
+    products itself: the RTL tests compare the two."""
+    l1 = qp.layers[0]
+    w = [[int(v) for v in row] for row in l1.weight]
+    bias = [int(b) for b in l1.bias]
+    dim = len(w)
+
+    def pos(d: int) -> int:
+        c = int(l1.pos_code[abs(d)])
+        return -c if d < 0 else (c if d > 0 else 0)
+
+    tpos = []
+    for m in range(N_SLOTS + 1):
+        dx, dy = EDGE_OFFSETS[m] if m < N_SLOTS else (0, 0)
+        tpos += [(w[o][1] * pos(dx) + w[o][2] * pos(dy)) if m < N_SLOTS else 0
+                 for o in range(dim)]
+    tb = []
+    for e in range(16):
+        self_loop, p, dt = e >> 3, (e >> 2) & 1, e & 3
+        tb += [bias[o] + w[o][0] * int(qp.pol_code[p])
+               - (0 if self_loop else w[o][3] * int(l1.dt_code[dt])) for o in range(dim)]
+    assert all(abs(v) < 1 << (CONV1_TPOS_BITS - 1) for v in tpos)
+    acc = cfg.acc_bits(1)
+    assert all(-(1 << (acc - 1)) <= v < 1 << (acc - 1) for v in tb)
+    return [_packed_table("CONV1_TPOS", tpos, CONV1_TPOS_BITS), _packed_table("CONV1_TB", tb, acc)]
+
+
 def params_package_text(cfg: Config, qp) -> str:
     """Quantised-model constants. conv1's weights are small and needed all at once, so they
     live here; conv2..5 weights go to $readmemh files (`conv<l>_w.mem`)."""
@@ -214,6 +250,7 @@ def params_package_text(cfg: Config, qp) -> str:
                   f"  parameter logic [{9 * len(lp.dt_code) - 1}:0] DTC{i} = "
                   f"{9 * len(lp.dt_code)}'h{_packed(lp.dt_code, 9):x};"]
     lines += params_layer_tables(cfg, qp)
+    lines += conv1_term_tables(cfg, qp)
     lines += ["endpackage", "/* verilator lint_on UNUSEDPARAM */", "`resetall", ""]
     return "\n".join(lines)
 

@@ -2,18 +2,27 @@
 //
 // Golden: golden/layers.py: conv1 (one unit's share); test: tb/cocotb/test_u_async_conv.py.
 //
-// One conv1 matrix unit of u_async_conv: a message vector in[0..K-1] (K = IN_DIM1 + 3 = 4
-// signed codes: polarity, dx, dy, -dt) times the conv1 weights, plus bias, requantised:
+// One conv1 matrix unit of u_async_conv: the accumulators of one message, for every output
+// neuron o (contracts §5; the message vector is [pol_code(p), pos(dx), pos(dy), -DTC1[dt]],
+// the self loop's is [pol_code(p), 0, 0, 0]):
 //
 //   acc[o] = CONV1_B[o] + sum_j CONV1_W[o][j] * in[j]      (signed, ACC_W1 bits, exact)
-//   q[o]   = efgcn_requant(acc[o])                          (MULT1, SHIFT1, ZP1, BITS1)
 //
-// The weights are elaboration-time constants (efgcn_params_pkg), so every product is a
-// constant multiplication (LUT logic, as the paper's conv1). Message codes are 10-bit signed
-// (|code| <= 255 after the sign of dx/dy/dt is applied).
+// The unit handles messages m = UNIT*STEPS + k (k = k_i, the step): slot m's offset (dx, dy)
+// is a constant of (UNIT, k), and m = N_SLOTS is the self loop. So no product depends on more
+// than a few bits, and the sum is two table lookups and one addition, no multiplier:
+//   acc[o] = TB[o][self, p, dt] + TPOS[o][k]
+//   TPOS[o][k]        = W[o][1]*pos(dx_m) + W[o][2]*pos(dy_m)         (0 for the self loop)
+//   TB[o][0, p, dt]   = B[o] + W[o][0]*pol_code(p) - W[o][3]*DTC1[dt]
+//   TB[o][1, p, -]    = B[o] + W[o][0]*pol_code(p)                      (self loop)
+// Both tables are constants of efgcn_params_pkg (efgcn.hwgen.conv1_term_tables computes them
+// from the quantised parameters; the golden model sums the products itself); the integer sum
+// is re-associated, which is exact.
+// (The paper's conv1 computes the products with 64 DSP48E2; these tables need none.)
 //
-// Pipeline: stage 1 = acc register, stages 2-3 = efgcn_requant. q_o belongs to the in_i of
-// LATENCY = 3 cycles earlier. Free running (no enable, no reset): the caller carries valid.
+// Pipeline: acc_o is registered, valid 1 cycle after k_i/p_i/dt_i (LATENCY = 1), loaded only
+// when en_i is high (a clock enable: the caller raises it for a valid message; acc_o holds
+// otherwise). No reset: pure datapath (the caller carries valid).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -22,69 +31,51 @@ module u_ac_unit
   import efgcn_cfg_pkg::*;
   import efgcn_params_pkg::*;
 #(
-  parameter int IN_W = 10                           // signed width of one message code
+  parameter int UNIT   = 0,                         // this unit's index in u_async_conv
+  parameter int STEPS  = 15,                        // messages per unit
+  parameter int STEP_W = 4                          // width of k_i
 ) (
-  input  wire logic                   clk_i,
-  input  wire logic [(IN_DIM1+3)*IN_W-1:0] in_i,    // code j at [IN_W*j +: IN_W], signed
-  output logic      [BITS1*DIM1-1:0]  q_o           // feature o at [BITS1*o +: BITS1]
+  input  wire logic                    clk_i,
+  input  wire logic                    en_i,
+  input  wire logic [STEP_W-1:0]       k_i,         // step: message UNIT*STEPS + k_i
+  input  wire logic                    p_i,         // polarity of the message's event
+  input  wire logic [1:0]              dt_i,        // slot record dt (ignored for the self loop)
+  output logic      [ACC_W1*DIM1-1:0]  acc_o        // neuron o at [ACC_W1*o +: ACC_W1], signed
 );
 
-  localparam int K = IN_DIM1 + 3;                   // message length (conv1: 1 + 3)
-  localparam int WB = 9;                            // signed weight field in CONV1_W
+  localparam int K     = IN_DIM1 + 3;               // message length (conv1: 1 + 3)
+  localparam int ACC_W = ACC_W1;
+  localparam int TW    = CONV1_TPOS_W;              // signed width of a TPOS entry
   // Accumulator bound: |bias| <= 2^31 and K terms |w * in| <= 255 * 255 (contracts §5).
   localparam longint ACC_BOUND = 64'sd2147483648 + 64'(K) * 64'sd65025;
   localparam int ACC_NEED = $clog2(ACC_BOUND + 64'sd1) + 1;  // bit length + sign
-  localparam int ACC_W = ACC_W1;
 
   initial begin
     if (ACC_W < ACC_NEED)
       $fatal(1, "u_ac_unit: ACC_W1 = %0d < %0d bits needed by the conv1 bounds (%m)",
              ACC_W, ACC_NEED);
-    if (IN_W < 10)
-      $fatal(1, "u_ac_unit: IN_W must be >= 10 to hold +-255 codes, got %0d (%m)", IN_W);
+    if (STEPS < 1 || STEP_W < 1 || (1 << STEP_W) < STEPS)
+      $fatal(1, "u_ac_unit: STEPS = %0d does not fit STEP_W = %0d (%m)", STEPS, STEP_W);
+    if (CONV1_TB_W != ACC_W)
+      $fatal(1, "u_ac_unit: CONV1_TB entries are %0d bits, ACC_W1 = %0d (%m)", CONV1_TB_W, ACC_W);
   end
 
-  function automatic logic signed [ACC_W-1:0] weight(input int o, input int j);
-    logic signed [WB-1:0] w;
-    w = CONV1_W[WB*(o*K + j) +: WB];
-    return ACC_W'(w);
-  endfunction
+  localparam int N_MSG = N_SLOTS + 1;               // slots + self loop
+  localparam int M0    = UNIT * STEPS;              // this unit's first message
 
-  function automatic logic signed [ACC_W-1:0] bias(input int o);
-    logic signed [31:0] b;
-    b = CONV1_B[32*o +: 32];
-    return ACC_W'(b);
-  endfunction
+  logic [3:0] e;
+  assign e = {(M0 + int'(k_i) == N_SLOTS), p_i, dt_i};
 
-  logic signed [ACC_W-1:0] acc_d [DIM1];
-  logic signed [ACC_W-1:0] acc_q [DIM1];
-
-  always_comb begin
-    for (int o = 0; o < DIM1; o++) begin
-      acc_d[o] = bias(o);
-      for (int j = 0; j < K; j++) begin
-        acc_d[o] = acc_d[o] + weight(o, j) * ACC_W'($signed(in_i[IN_W*j +: IN_W]));
+  // the sum is written inside the enabled register (Verilator evaluates it only in cycles
+  // that load it; the same logic for synthesis)
+  always_ff @(posedge clk_i) begin
+    if (en_i) begin
+      for (int o = 0; o < DIM1; o++) begin
+        acc_o[ACC_W*o +: ACC_W] <= CONV1_TB[CONV1_TB_W*(DIM1*e + o) +: ACC_W]
+          + ((M0 + int'(k_i) < N_MSG)
+             ? ACC_W'($signed(CONV1_TPOS[TW*(DIM1*(M0 + int'(k_i)) + o) +: TW])) : '0);
       end
     end
-  end
-
-  always_ff @(posedge clk_i) begin
-    for (int o = 0; o < DIM1; o++) acc_q[o] <= acc_d[o];
-  end
-
-  for (genvar o = 0; o < DIM1; o++) begin : g_rq
-    efgcn_requant #(
-      .ACC_W (ACC_W),
-      .MULT  (MULT1),
-      .SHIFT (SHIFT1),
-      .ZP    (ZP1),
-      .BITS  (BITS1)
-    ) u_rq (
-      .clk_i (clk_i),
-      .en_i  (1'b1),
-      .acc_i (acc_q[o]),
-      .q_o   (q_o[BITS1*o +: BITS1])
-    );
   end
 
 endmodule

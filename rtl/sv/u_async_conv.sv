@@ -69,14 +69,18 @@ module u_async_conv
   localparam int N_MSG   = N_SLOTS + 1;                        // slots + self loop
   localparam int STEPS   = (N_MSG + N_UNITS - 1) / N_UNITS;
   localparam int STEP_W  = (STEPS > 1) ? $clog2(STEPS) : 1;
-  localparam int K       = IN_DIM1 + 3;
-  localparam int IN_W    = 10;                                 // signed message code width
-  localparam int MSG_W   = K * IN_W;
+  localparam int ACC_W   = ACC_W1;
   localparam int FEAT_W  = BITS1 * DIM1;
   localparam int PAY_W   = 2 + 2 * BETA_W + TICK_BITS + 1 + 4 * N_SLOTS;
-  localparam int UNIT_LAT = 3;                                 // u_ac_unit latency
-  localparam int NC      = 1 + UNIT_LAT;                       // control stages 1..4
+  localparam int UNIT_LAT = 1;                                 // u_ac_unit latency
+  localparam int NC      = 1 + UNIT_LAT;                       // control stages 1..2
   localparam logic [BITS1-1:0] ZP = BITS1'(ZP1);
+  localparam logic signed [ACC_W-1:0] ACC_MIN = {1'b1, {(ACC_W - 1){1'b0}}};
+  // requantisers: R of them serve the DIM1 maxima of an event in C <= STEPS cycles
+  localparam int R       = (DIM1 + STEPS - 1) / STEPS;
+  localparam int C       = (DIM1 + R - 1) / R;
+  localparam int CW      = (C > 1) ? $clog2(C) : 1;
+  localparam int D       = C + 3;                              // last step -> feature push
 
   initial begin
     if (N_UNITS < 1 || N_UNITS > N_MSG)
@@ -87,25 +91,6 @@ module u_async_conv
     if (DIM1 < 1 || BITS1 < 1)
       $fatal(1, "u_async_conv: DIM1 = %0d, BITS1 = %0d (%m)", DIM1, BITS1);
   end
-
-  // ---- message codes -----------------------------------------------------------------------
-  function automatic logic signed [IN_W-1:0] code9(input logic [8:0] c);
-    return IN_W'($signed(c));
-  endfunction
-
-  function automatic logic signed [IN_W-1:0] pos_code(input logic signed [2:0] d);
-    logic [1:0] a;
-    a = (d < 0) ? 2'(-d) : 2'(d);               // |d| <= 3
-    return (d < 0) ? -code9(POS1[9*a +: 9]) : code9(POS1[9*a +: 9]);
-  endfunction
-
-  function automatic logic signed [IN_W-1:0] pol_code(input logic p);
-    return p ? IN_W'(POL_CODE1) : IN_W'(POL_CODE0);
-  endfunction
-
-  function automatic logic signed [IN_W-1:0] dt_code_neg(input logic [1:0] dt);
-    return -code9(DTC1[9*dt +: 9]);
-  endfunction
 
   // ---- sequencer ---------------------------------------------------------------------------
   logic                  busy_q, ev_q, p_q;
@@ -139,30 +124,26 @@ module u_async_conv
     end
   end
 
-  // ---- issue: one message per unit ----------------------------------------------------------
-  logic [MSG_W-1:0] msg_d [N_UNITS];
-  logic [N_UNITS-1:0] vld_d;
+  // ---- issue: one message per unit: its record's polarity and dt -------------------------------
+  logic [N_UNITS-1:0]   vld_d, pol_d;
+  logic [2*N_UNITS-1:0] dt_d;
 
   always_comb begin
     for (int u = 0; u < N_UNITS; u++) begin
       int m;
       logic [3:0] rec;
-      logic signed [2:0] dx, dy;
       m = u * STEPS + int'(step_q);
-      msg_d[u] = '0;
-      vld_d[u] = 1'b0;
       rec = '0;
-      dx = '0;
-      dy = '0;
+      vld_d[u] = 1'b0;
+      pol_d[u] = p_q;                              // the self loop's polarity
+      dt_d[2*u +: 2] = 2'd0;
       if (m < N_SLOTS) begin
         rec = slots_q[4*m +: 4];
-        dx  = SLOT_DX[3*m +: 3];
-        dy  = SLOT_DY[3*m +: 3];
         vld_d[u] = busy_q && ev_q && rec[0];
-        msg_d[u] = {dt_code_neg(rec[2:1]), pos_code(dy), pos_code(dx), pol_code(rec[3])};
+        pol_d[u] = rec[3];
+        dt_d[2*u +: 2] = rec[2:1];
       end else if (m == N_SLOTS) begin
         vld_d[u] = busy_q && ev_q;
-        msg_d[u] = {{(MSG_W - IN_W){1'b0}}, pol_code(p_q)};
       end
     end
   end
@@ -170,7 +151,9 @@ module u_async_conv
   // control pipeline, stage 1..NC: act (a step of a token), first/last step, event token
   logic [NC:1] act_q, first_q, last_q, ev_p_q;
   logic [N_UNITS-1:0] vld_q [NC];                      // vld_q[i] = stage i+1
-  logic [MSG_W-1:0] msg_q [N_UNITS];
+  logic [N_UNITS-1:0] pol_q;
+  logic [2*N_UNITS-1:0] dt_q;
+  logic [STEP_W-1:0] k_q;
 
   always_ff @(posedge clk_i) begin
     if (rst_i) begin
@@ -186,45 +169,139 @@ module u_async_conv
     ev_p_q   <= {ev_p_q[NC-1:1], ev_q};
     vld_q[0] <= vld_d;
     for (int i = 1; i < NC; i++) vld_q[i] <= vld_q[i-1];
-    for (int u = 0; u < N_UNITS; u++) msg_q[u] <= msg_d[u];
+    k_q   <= step_q;
+    pol_q <= pol_d;
+    dt_q  <= dt_d;
   end
 
-  // ---- matrix units ------------------------------------------------------------------------
-  logic [FEAT_W-1:0] q_u [N_UNITS];
+  // ---- matrix units: accumulators ------------------------------------------------------------
+  logic [N_UNITS*DIM1*ACC_W-1:0] acc_u;                // unit u, neuron o at (u*DIM1 + o)
 
   for (genvar u = 0; u < N_UNITS; u++) begin : g_unit
     u_ac_unit #(
-      .IN_W (IN_W)
+      .UNIT   (u),
+      .STEPS  (STEPS),
+      .STEP_W (STEP_W)
     ) u_unit (
-      .clk_i (clk_i),
-      .in_i  (msg_q[u]),
-      .q_o   (q_u[u])
+      .clk_i  (clk_i),
+      .en_i   (vld_q[0][u]),
+      .k_i    (k_q),
+      .p_i    (pol_q[u]),
+      .dt_i   (dt_q[2*u +: 2]),
+      .acc_o  (acc_u[DIM1*ACC_W*u +: DIM1*ACC_W])
     );
   end
 
-  // ---- max over units and steps (stage NC) -------------------------------------------------
-  logic [BITS1-1:0] run_q [DIM1];
-  logic [BITS1-1:0] run_d [DIM1];
-  logic [FEAT_W-1:0] feat_d;
-  logic feat_push;
+  // ---- max over units and steps (stage NC), in the accumulator domain -------------------------
+  logic signed [ACC_W-1:0] run_q [DIM1];
+  logic signed [ACC_W-1:0] run_d [DIM1];
+  logic done;                                          // a token's last step at stage NC
 
   always_comb begin
     for (int o = 0; o < DIM1; o++) begin
-      logic [BITS1-1:0] mx;
-      mx = first_q[NC] ? ZP : run_q[o];
+      logic signed [ACC_W-1:0] mx;
+      mx = first_q[NC] ? ACC_MIN : run_q[o];
       for (int u = 0; u < N_UNITS; u++) begin
-        if (vld_q[NC-1][u] && q_u[u][BITS1*o +: BITS1] > mx) mx = q_u[u][BITS1*o +: BITS1];
+        logic signed [ACC_W-1:0] a;
+        a = acc_u[ACC_W*(u*DIM1 + o) +: ACC_W];
+        if (vld_q[NC-1][u] && a > mx) mx = a;
       end
       run_d[o] = mx;
-      feat_d[BITS1*o +: BITS1] = ev_p_q[NC] ? mx : '0;
     end
-    feat_push = act_q[NC] && last_q[NC];
+    done = act_q[NC] && last_q[NC];
   end
 
   always_ff @(posedge clk_i) begin
-    if (act_q[NC]) begin
+    if (act_q[NC] && ev_p_q[NC]) begin
       for (int o = 0; o < DIM1; o++) run_q[o] <= run_d[o];
     end
+  end
+
+  // ---- requantisation of the maxima: R requantisers, neurons c*R .. c*R+R-1 in slice c ------
+  // An event's maxima are held (hold_q) and requantised in the C cycles after its last step;
+  // events are >= STEPS >= C cycles apart, so one event's slices end before the next begins.
+  logic signed [ACC_W-1:0] hold_q [DIM1];
+  logic                    ser_q, ser1_q, wr_q;        // slice issued / in stage 2 / written
+  logic [CW-1:0]           sc_q, sc1_q, sc2_q;
+  logic [BITS1-1:0]        feat_q [DIM1];
+  logic [R*BITS1-1:0]      q_r;
+
+  always_ff @(posedge clk_i) begin
+    if (done && ev_p_q[NC]) begin
+      for (int o = 0; o < DIM1; o++) hold_q[o] <= run_d[o];
+    end
+  end
+
+  always_ff @(posedge clk_i) begin
+    if (rst_i) begin
+      ser_q  <= 1'b0;
+      ser1_q <= 1'b0;
+      wr_q   <= 1'b0;
+    end else begin
+      if (done && ev_p_q[NC])                   ser_q <= 1'b1;
+      else if (ser_q && sc_q == CW'(C - 1))     ser_q <= 1'b0;
+      ser1_q <= ser_q;
+      wr_q   <= ser1_q;
+    end
+  end
+
+  always_ff @(posedge clk_i) begin
+    if (done && ev_p_q[NC]) sc_q <= '0;
+    else if (ser_q)         sc_q <= sc_q + CW'(1);
+    sc1_q <= sc_q;
+    sc2_q <= sc1_q;
+  end
+
+  for (genvar r = 0; r < R; r++) begin : g_rq
+    logic signed [ACC_W-1:0] a;
+    always_comb begin
+      a = '0;
+      for (int c = 0; c < C; c++) begin
+        if (c * R + r < DIM1 && sc_q == CW'(c)) a = hold_q[c * R + r];
+      end
+    end
+    efgcn_requant #(
+      .ACC_W (ACC_W),
+      .MULT  (MULT1),
+      .SHIFT (SHIFT1),
+      .ZP    (ZP1),
+      .BITS  (BITS1)
+    ) u_rq (
+      .clk_i (clk_i),
+      .en_i  (ser_q || ser1_q),
+      .acc_i (a),
+      .q_o   (q_r[BITS1*r +: BITS1])
+    );
+  end
+
+  // feat[o] = max(ZP1, q(max acc)) = max(ZP1, max_messages q(acc)): requantisation is
+  // monotonic (MULT >= 0, floor shift, clamp), so it commutes with the max
+  always_ff @(posedge clk_i) begin
+    if (wr_q) begin
+      for (int c = 0; c < C; c++) begin
+        for (int r = 0; r < R; r++) begin
+          if (c * R + r < DIM1 && sc2_q == CW'(c))
+            feat_q[c * R + r] <= (q_r[BITS1*r +: BITS1] > ZP) ? q_r[BITS1*r +: BITS1] : ZP;
+        end
+      end
+    end
+  end
+
+  // every token's features enter the FIFO D cycles after its last step (an event's last slice
+  // is written in cycle D - 1), in token order; CLOSE and RESET carry zeros
+  logic [D-1:0] push_q, pev_q;
+  logic [FEAT_W-1:0] feat_d;
+  logic feat_push;
+
+  always_ff @(posedge clk_i) begin
+    if (rst_i) push_q <= '0;
+    else       push_q <= {push_q[D-2:0], done};
+    pev_q <= {pev_q[D-2:0], ev_p_q[NC]};
+  end
+
+  always_comb begin
+    for (int o = 0; o < DIM1; o++) feat_d[BITS1*o +: BITS1] = pev_q[D-1] ? feat_q[o] : '0;
+    feat_push = push_q[D-1];
   end
 
   // ---- output FIFOs ------------------------------------------------------------------------

@@ -241,13 +241,16 @@ async def _max_rate(tb: ConvTB, n: int) -> dict:
 @cocotb.test
 async def conv_max_rate(dut):
     """Sustained rate = one EVENT per STEPS cycles with an always-ready sink (two units: one
-    per 15 = II), and the documented latency STEPS + 6 from input to output handshake."""
+    per 15 = II), and the documented latency STEPS + C + 7 from input to output handshake
+    (C = the cycles R = ceil(DIM1 / STEPS) requantisers take for DIM1 neurons)."""
     tb = ConvTB(dut)
+    lanes = -(-tb.dim // tb.steps)
+    slices = -(-tb.dim // lanes)
     await tb.reset()
     r = await _max_rate(tb, 64)
     tb.log.info("max rate: %s", r)
     assert r["cycles_per_event"] == tb.steps and r["cycles_per_event_max"] == tb.steps, r
-    assert r["latency_cycles"] == tb.steps + 6, r
+    assert r["latency_cycles"] == tb.steps + slices + 7, r
     if tb.steps <= tb.cfg.ii:
         assert r["cycles_per_event"] <= tb.cfg.ii
     if "N_UNITS" not in VARIANTS.get(tb.name, ("", "", {}))[2]:
