@@ -280,8 +280,11 @@ class Config:
         dim = self.dims[layer_feat - 1]
         adj = 0 if boundary == 5 else ADJ_BITS
         depth, width = size * size, adj + bits * dim
-        return {"depth": depth, "width": width, "blocks": 3,
-                "style": "ultra" if depth >= 4096 and width >= 256 else "block"}
+        # UltraRAM for the big ones; LUT RAM for FM5 (16 words), where a block RAM would hold
+        # 512 words and use 16 of them (43.5 BRAM36 for b-128's FM5)
+        style = ("distributed" if boundary == 5 else
+                 "ultra" if depth >= 4096 and width >= 256 else "block")
+        return {"depth": depth, "width": width, "blocks": 3, "style": style}
 
     # ---- naming ------------------------------------------------------------------------
     def replace(self, **kw) -> "Config":

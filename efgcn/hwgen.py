@@ -43,8 +43,12 @@ def layer_tables(cfg: Config) -> list[str]:
     layer l (FM_*: feature memory b = 1..5); entries without a layer hold 0."""
     rng = range(0, 6)
     styles = {b: cfg.feature_mem(b)["style"] for b in range(1, 6)}
-    if set(styles.values()) - {"block", "ultra"}:
-        raise ValueError(f"feature memory styles {styles}: efgcn_ram_dp knows block and ultra")
+    if set(styles.values()) - {"block", "ultra", "distributed"}:
+        raise ValueError(f"feature memory styles {styles}: efgcn_ram_dp knows block, ultra "
+                         "and distributed")
+    if any(styles[b] == "distributed" for b in range(1, 5)):
+        raise ValueError(f"feature memory styles {styles}: u_sync_stage builds FM1-FM4 from "
+                         "FM_ULTRA (block or ultra) only")
     def t(name, f, width=32):
         return _packed_table(name, [f(i) for i in rng], width)
     return [t("L_DIM", lambda l: cfg.dim(l) if l else 0),

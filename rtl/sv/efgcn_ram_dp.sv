@@ -10,8 +10,8 @@
 //   port B: b_en_i            -> b_rdata_o <= mem[b_addr_i]  (data one cycle later)
 //   An enable low holds the read register (a stalled pipeline keeps its data).
 //
-// STYLE picks the ram_style attribute: "block" (BRAM) or "ultra" (UltraRAM), the two styles
-// efgcn.config.feature_mem() chooses. Both ports read through their own output register
+// STYLE picks the ram_style attribute: "block" (BRAM), "ultra" (UltraRAM) or "distributed"
+// (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Both ports read through their own output register
 // (read latency 1), the BRAM/URAM output latch. Contents are not reset and
 // have no initial value (UltraRAM has none): users clear the memory explicitly. A read of
 // port B of the address port A writes in the same cycle returns the old word (read-first).
@@ -22,7 +22,7 @@
 module efgcn_ram_dp #(
   parameter int DEPTH = 64,          // words (any value >= 2)
   parameter int WIDTH = 8,           // bits per word
-  parameter     STYLE = "block"      // "block" | "ultra"
+  parameter     STYLE = "block"      // "block" | "ultra" | "distributed"
 ) (
   input  wire logic                     clk_i,
 
@@ -37,11 +37,14 @@ module efgcn_ram_dp #(
   output logic      [WIDTH-1:0]         b_rdata_o
 );
 
+  // STYLE is an untyped string parameter (Icarus 11 has no `parameter string`): compared with
+  // literals of other lengths, it is zero-extended, which keeps the comparison exact
+  /* verilator lint_off WIDTHEXPAND */
   initial begin
     if (DEPTH < 2 || WIDTH < 1)
       $fatal(1, "efgcn_ram_dp: DEPTH %0d must be >= 2 and WIDTH %0d >= 1 (%m)", DEPTH, WIDTH);
-    if (STYLE != "block" && STYLE != "ultra")
-      $fatal(1, "efgcn_ram_dp: STYLE must be \"block\" or \"ultra\" (%m)");
+    if (STYLE != "block" && STYLE != "ultra" && STYLE != "distributed")
+      $fatal(1, "efgcn_ram_dp: STYLE must be \"block\", \"ultra\" or \"distributed\" (%m)");
   end
 
   // One array per style, so the attribute is a literal (tools differ on parameter values in
@@ -59,7 +62,21 @@ module efgcn_ram_dp #(
     always_ff @(posedge clk_i) begin
       if (b_en_i) b_rdata_o <= mem[b_addr_i];
     end
+  end else if (STYLE == "distributed") begin : g_dist
+    (* ram_style = "distributed" *) logic [WIDTH-1:0] mem [DEPTH];
+
+    always_ff @(posedge clk_i) begin
+      if (a_en_i) begin
+        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
+        else        a_rdata_o     <= mem[a_addr_i];
+      end
+    end
+
+    always_ff @(posedge clk_i) begin
+      if (b_en_i) b_rdata_o <= mem[b_addr_i];
+    end
   end else begin : g_block
+  /* verilator lint_on WIDTHEXPAND */
     (* ram_style = "block" *) logic [WIDTH-1:0] mem [DEPTH];
 
     always_ff @(posedge clk_i) begin

@@ -66,7 +66,7 @@
 module feature_mem #(
   parameter int DEPTH = 64,          // words per block (SIZE^2)
   parameter int WIDTH = 82,          // bits per word (18-bit adjacency + BITS*DIM)
-  parameter     STYLE = "block",     // efgcn_ram_dp: "block" | "ultra"
+  parameter     STYLE = "block",     // efgcn_ram_dp: "block" | "ultra" | "distributed"
   parameter bit OVERLAP = 1'b0,      // 1: early reads of the open channel (see above)
   parameter int ROWS  = 8            // rows per channel (SIZE; DEPTH = ROWS^2 for OVERLAP)
 ) (
