@@ -14,8 +14,13 @@
 //   [pol_code(pol), sign(dx)*POS1[|dx|], sign(dy)*POS1[|dy|], -DTC1[dt]]   (dx, dy of slot s)
 //   self loop: [pol_code(p), 0, 0, 0]
 //
-// Each message is requantised (saturating) per output neuron; the running max over the
-// messages starts at ZP1, so feat[o] = max(ZP1, max_messages q[o]) (max aggregation + ReLU).
+// The units give each message's accumulators (u_ac_unit: table lookups, no multiplier); the
+// running max is taken over the accumulators, and the maximum is requantised once per event:
+// feat[o] = max(ZP1, q(max_messages acc[o])) = max(ZP1, max_messages q(acc[o])) (max
+// aggregation + ReLU), because requantisation is monotonic (MULT >= 0). R = ceil(DIM1 / STEPS)
+// shared requantisers do the DIM1 neurons in C = ceil(DIM1 / R) <= STEPS cycles, so they keep
+// up with one event every STEPS cycles (b-128: 2 requantisers, where one per unit and neuron
+// took 32).
 //
 // CLOSE and RESET tokens pass through in order with tok_feat = 0; they take one issue cycle.
 //
@@ -26,8 +31,8 @@
 // the payload FIFO, so nothing can overflow and back-pressure is exact.
 //
 // Timing: one EVENT every STEPS cycles sustained (a new token is taken in the last step of
-// the previous one); latency from the input handshake to m_tok_valid_o is STEPS + 6 cycles
-// (21 at STEPS = 15) with an idle output. s_tok_ready_o depends on registers only.
+// the previous one); latency from the input handshake to m_tok_valid_o is STEPS + C + 7
+// cycles (30 at STEPS = 15, DIM1 = 16) with an idle output. s_tok_ready_o depends on registers only.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
