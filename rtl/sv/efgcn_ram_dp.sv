@@ -48,48 +48,31 @@ module efgcn_ram_dp #(
   end
 
   // One array per style, so the attribute is a literal (tools differ on parameter values in
-  // attributes); exactly one branch is elaborated.
+  // attributes); exactly one branch is elaborated. The ports are the same in each (a macro,
+  // local to this file).
+`define EFGCN_RAM_DP_PORTS \
+    always_ff @(posedge clk_i) begin \
+      if (a_en_i) begin \
+        if (a_we_i) mem[a_addr_i] <= a_wdata_i; \
+        else        a_rdata_o     <= mem[a_addr_i]; \
+      end \
+    end \
+    always_ff @(posedge clk_i) begin \
+      if (b_en_i) b_rdata_o <= mem[b_addr_i]; \
+    end
+
   if (STYLE == "ultra") begin : g_ultra
     (* ram_style = "ultra" *) logic [WIDTH-1:0] mem [DEPTH];
-
-    always_ff @(posedge clk_i) begin
-      if (a_en_i) begin
-        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
-        else        a_rdata_o     <= mem[a_addr_i];
-      end
-    end
-
-    always_ff @(posedge clk_i) begin
-      if (b_en_i) b_rdata_o <= mem[b_addr_i];
-    end
+    `EFGCN_RAM_DP_PORTS
   end else if (STYLE == "distributed") begin : g_dist
     (* ram_style = "distributed" *) logic [WIDTH-1:0] mem [DEPTH];
-
-    always_ff @(posedge clk_i) begin
-      if (a_en_i) begin
-        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
-        else        a_rdata_o     <= mem[a_addr_i];
-      end
-    end
-
-    always_ff @(posedge clk_i) begin
-      if (b_en_i) b_rdata_o <= mem[b_addr_i];
-    end
+    `EFGCN_RAM_DP_PORTS
   end else begin : g_block
-  /* verilator lint_on WIDTHEXPAND */
     (* ram_style = "block" *) logic [WIDTH-1:0] mem [DEPTH];
-
-    always_ff @(posedge clk_i) begin
-      if (a_en_i) begin
-        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
-        else        a_rdata_o     <= mem[a_addr_i];
-      end
-    end
-
-    always_ff @(posedge clk_i) begin
-      if (b_en_i) b_rdata_o <= mem[b_addr_i];
-    end
+    `EFGCN_RAM_DP_PORTS
   end
+  /* verilator lint_on WIDTHEXPAND */
+`undef EFGCN_RAM_DP_PORTS
 
 endmodule
 
