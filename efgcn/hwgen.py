@@ -192,39 +192,46 @@ def weight_rom_text(lp, m: int) -> str:
 
 
 CONV1_TPOS_BITS = 19           # |w1*pos(dx) + w2*pos(dy)| <= 2 * 256 * 256 = 2^17
+CONV1_TPOS_ROW = 64            # entries per neuron: every unit's STEPS-entry slice fits
+                               # (M0 + STEPS <= N_UNITS * STEPS < 30 + STEPS <= 60)
 
 
 def conv1_term_tables(cfg: Config, qp) -> list[str]:
-    """conv1's messages as two tables (u_ac_unit adds one entry of each, no multiplier):
-    CONV1_TPOS, entry m (slot m; m = N_SLOTS, the self loop, is 0), neuron o:
+    """conv1's messages as two tables (u_ac_unit adds one entry of each, no multiplier), both
+    neuron-major, so that a unit slices its neuron's row by constants and indexes it by the
+    step or the record:
+    CONV1_TPOS, neuron o, entry m at 64*o + m (slot m; the self loop m = N_SLOTS and the
+    padding up to 64 are 0):
         w[o][1] * pos(dx_m) + w[o][2] * pos(dy_m),     pos(d) = sign(d) * POS1[|d|]
-    CONV1_TB, entry e = {self, p, dt} (4 bits), neuron o:
+    CONV1_TB, neuron o, entry e = {self, p, dt} (4 bits) at 16*o + e:
         bias[o] + w[o][0] * pol_code[p] - (0 if self else w[o][3] * DTC1[dt])
     Computed here from the quantised parameters, not by the golden model, which sums the
     products itself: the RTL tests compare the two."""
     l1 = qp.layers[0]
     w = [[int(v) for v in row] for row in l1.weight]
     bias = [int(b) for b in l1.bias]
-    dim = len(w)
 
     def pos(d: int) -> int:
         c = int(l1.pos_code[abs(d)])
         return -c if d < 0 else (c if d > 0 else 0)
 
-    tpos = []
-    for m in range(N_SLOTS + 1):
-        dx, dy = EDGE_OFFSETS[m] if m < N_SLOTS else (0, 0)
-        tpos += [(w[o][1] * pos(dx) + w[o][2] * pos(dy)) if m < N_SLOTS else 0
-                 for o in range(dim)]
-    tb = []
-    for e in range(16):
-        self_loop, p, dt = e >> 3, (e >> 2) & 1, e & 3
-        tb += [bias[o] + w[o][0] * int(qp.pol_code[p])
-               - (0 if self_loop else w[o][3] * int(l1.dt_code[dt])) for o in range(dim)]
-    assert all(abs(v) < 1 << (CONV1_TPOS_BITS - 1) for v in tpos)
+    tpos, tb = [], []
+    for wo, bo in zip(w, bias):
+        tpos += [wo[1] * pos(EDGE_OFFSETS[m][0]) + wo[2] * pos(EDGE_OFFSETS[m][1])
+                 if m < N_SLOTS else 0 for m in range(CONV1_TPOS_ROW)]
+        for e in range(16):
+            self_loop, p, dt = e >> 3, (e >> 2) & 1, e & 3
+            tb.append(bo + wo[0] * int(qp.pol_code[p])
+                      - (0 if self_loop else wo[3] * int(l1.dt_code[dt])))
     acc = cfg.acc_bits(1)
-    assert all(-(1 << (acc - 1)) <= v < 1 << (acc - 1) for v in tb)
-    return [_packed_table("CONV1_TPOS", tpos, CONV1_TPOS_BITS), _packed_table("CONV1_TB", tb, acc)]
+    # bounds that the bundle checks (9-bit weights and codes, 32-bit bias) already imply
+    if not all(abs(v) < 1 << (CONV1_TPOS_BITS - 1) for v in tpos) or \
+            not all(-(1 << (acc - 1)) <= v < 1 << (acc - 1) for v in tb):
+        raise ValueError(f"conv1 term tables exceed {CONV1_TPOS_BITS} / {acc} bits: the "
+                         "quantised parameters are outside their 9-bit / 32-bit fields")
+    return [_packed_table("CONV1_TPOS", tpos, CONV1_TPOS_BITS),
+            f"  parameter int CONV1_TPOS_ROW = {CONV1_TPOS_ROW};",
+            _packed_table("CONV1_TB", tb, acc)]
 
 
 def params_package_text(cfg: Config, qp) -> str:

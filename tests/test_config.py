@@ -67,9 +67,10 @@ def test_paper_cadence_and_widths():
     assert cfg.dims == (16, 32, 32, 64, 64)
     assert cfg.feature_mem(1) == {"depth": 1024, "width": 18 + 8 * 16, "blocks": 3, "style": "block"}
     assert get_config("b-256-50ms").feature_mem(2)["style"] == "ultra"
-    # FM5 (4 x 4 words) goes to LUT RAM, on every preset
-    for name in ("b-128-100ms", "l-256-50ms", "tiny-32"):
-        assert get_config(name).feature_mem(5)["style"] == "distributed", name
+    # FM5 (4 x 4 words) goes to LUT RAM, on every preset; FM1-FM4 never do
+    for name in PRESETS:
+        fm = [get_config(name).feature_mem(b)["style"] for b in range(1, 6)]
+        assert fm[4] == "distributed" and "distributed" not in fm[:4], (name, fm)
 
 
 @pytest.mark.parametrize("variant,classes,total", [
@@ -226,7 +227,7 @@ FATALS = {
     "efgcn_top.sv": ["derived"],                                  # sizes, FM1/FM5 shapes
     "feature_mem.sv": ["derived", "derived"],
     "out_serialise.sv": ["config", "config"],                   # DIM5 % 8, BITS5 (ZP: bundle)
-    "u_ac_unit.sv": ["config", "derived", "derived"],          # STEPS(N_UNITS); hwgen TB width
+    "u_ac_unit.sv": ["config", "derived", "derived", "derived"],  # STEPS, hwgen widths, rows
     "u_async_conv.sv": ["config", "config", "config"],          # N_UNITS(II), IN_DIM1, DIM1
     "u_gg_edges.sv": ["config", "config", "derived", "derived"],
     "u_gg_nm_ram.sv": ["derived"],

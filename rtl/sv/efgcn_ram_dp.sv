@@ -11,10 +11,11 @@
 //   An enable low holds the read register (a stalled pipeline keeps its data).
 //
 // STYLE picks the ram_style attribute: "block" (BRAM), "ultra" (UltraRAM) or "distributed"
-// (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Both ports read through their own output register
-// (read latency 1), the BRAM/URAM output latch. Contents are not reset and
-// have no initial value (UltraRAM has none): users clear the memory explicitly. A read of
-// port B of the address port A writes in the same cycle returns the old word (read-first).
+// (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Both
+// ports read through their own output register (read latency 1): the BRAM/URAM output latch,
+// or fabric flip-flops for LUT RAM. Contents are not reset and have no initial value
+// (UltraRAM has none): users clear the memory explicitly. A read of port B of the address
+// port A writes in the same cycle returns the old word (read-first).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none

@@ -11,8 +11,8 @@
 // The unit handles messages m = UNIT*STEPS + k (k = k_i, the step): slot m's offset (dx, dy)
 // is a constant of (UNIT, k), and m = N_SLOTS is the self loop. So no product depends on more
 // than a few bits, and the sum is two table lookups and one addition, no multiplier:
-//   acc[o] = TB[o][self, p, dt] + TPOS[o][k]
-//   TPOS[o][k]        = W[o][1]*pos(dx_m) + W[o][2]*pos(dy_m)         (0 for the self loop)
+//   acc[o] = TB[o][self, p, dt] + TPOS[o][m]
+//   TPOS[o][m]        = W[o][1]*pos(dx_m) + W[o][2]*pos(dy_m)         (0 for the self loop)
 //   TB[o][0, p, dt]   = B[o] + W[o][0]*pol_code(p) - W[o][3]*DTC1[dt]
 //   TB[o][1, p, -]    = B[o] + W[o][0]*pol_code(p)                      (self loop)
 // Both tables are constants of efgcn_params_pkg (efgcn.hwgen.conv1_term_tables computes them
@@ -60,21 +60,26 @@ module u_ac_unit
       $fatal(1, "u_ac_unit: CONV1_TB entries are %0d bits, ACC_W1 = %0d (%m)", CONV1_TB_W, ACC_W);
   end
 
-  localparam int N_MSG = N_SLOTS + 1;               // slots + self loop
-  localparam int M0    = UNIT * STEPS;              // this unit's first message
+  localparam int M0 = UNIT * STEPS;                 // this unit's first message
+
+  initial begin
+    if (M0 + STEPS > CONV1_TPOS_ROW)
+      $fatal(1, "u_ac_unit: messages %0d..%0d beyond CONV1_TPOS_ROW = %0d (%m)", M0,
+             M0 + STEPS - 1, CONV1_TPOS_ROW);
+  end
 
   logic [3:0] e;
   assign e = {(M0 + int'(k_i) == N_SLOTS), p_i, dt_i};
 
-  // the sum is written inside the enabled register (Verilator evaluates it only in cycles
-  // that load it; the same logic for synthesis)
-  always_ff @(posedge clk_i) begin
-    if (en_i) begin
-      for (int o = 0; o < DIM1; o++) begin
-        acc_o[ACC_W*o +: ACC_W] <= CONV1_TB[CONV1_TB_W*(DIM1*e + o) +: ACC_W]
-          + ((M0 + int'(k_i) < N_MSG)
-             ? ACC_W'($signed(CONV1_TPOS[TW*(DIM1*(M0 + int'(k_i)) + o) +: TW])) : '0);
-      end
+  // Per neuron, constant slices of the tables: 16 TB entries and this unit's STEPS TPOS
+  // entries, so the lookups are a 16-way and a STEPS-way mux. The sum is written inside the
+  // enabled register (Verilator evaluates it only in cycles that load it).
+  for (genvar o = 0; o < DIM1; o++) begin : g_o
+    localparam logic [16*ACC_W-1:0] TBO = CONV1_TB[16*ACC_W*o +: 16*ACC_W];
+    localparam logic [STEPS*TW-1:0] TPO = CONV1_TPOS[TW*(CONV1_TPOS_ROW*o + M0) +: STEPS*TW];
+    always_ff @(posedge clk_i) begin
+      if (en_i) acc_o[ACC_W*o +: ACC_W] <= TBO[ACC_W*e +: ACC_W]
+                                         + ACC_W'($signed(TPO[TW*k_i +: TW]));
     end
   end
 

@@ -32,7 +32,8 @@
 //
 // Timing: one EVENT every STEPS cycles sustained (a new token is taken in the last step of
 // the previous one); latency from the input handshake to m_tok_valid_o is STEPS + C + 7
-// cycles (30 at STEPS = 15, DIM1 = 16) with an idle output. s_tok_ready_o depends on registers only.
+// cycles (30 at STEPS = 15, DIM1 = 16) with an idle output. s_tok_ready_o depends on
+// registers only.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
