@@ -5,7 +5,8 @@
     preds = rt.run(beats=beats)
 
 `SimBackend.process(beats)` builds the native harness for (cfg, params) (efgcn.sim.build:
-generated packages and weight files, cached by content), streams the beats into s_axis
+generated packages and weight files, cached by content; profile-guided, efgcn.sim.pgo,
+unless `flags` are given), streams the beats into s_axis
 (pace "max" by default: as fast as tready allows; "realtime" or an event rate as in
 efgcn.sim.native) and returns the output bursts from m_axis, one uint64 array of 2*dim5 beats
 per grid, in order: the same contract as the golden and pynq backends. It needs the
@@ -33,11 +34,13 @@ class SimBackend:
 
     def process(self, beats: np.ndarray) -> list[np.ndarray]:
         from efgcn import regmap
-        from efgcn.sim import build, native
+        from efgcn.sim import build, native, pgo
         beats = np.asarray(beats, dtype=np.uint64)
         log = (lambda m: print(f"efgcn sim backend: {m}")) if self.verbose else None
-        res = native.run(self.cfg, self.params, beats, pace=self.pace,
-                         flags=self.flags or build.DEFAULT_FLAGS, log=log)
+        # given flags (the tests' quick ones): one compile; else the profile-guided build
+        nb = build.build(build.hw_sources(self.cfg, self.params), self.flags, log=log) \
+            if self.flags else pgo.build(self.cfg, self.params, log=log)
+        res = native.run(self.cfg, self.params, beats, pace=self.pace, native_build=nb)
         self.last_stats = {"cycles": res.cycles, "wall_s": res.wall_s,
                            "build_s": res.build.build_s, "beats_out": len(res.beats_out),
                            "counters": {k: res.registers[k] for k in regmap.COUNTERS},

@@ -166,7 +166,7 @@ def test_cli_sim_json(setup, tmp_path, capsys):
     E.write_events(path, ev, cfg.sensor_w, cfg.sensor_h)
     # random_params(cfg, 1), as the fixture's build
     rc = main(["sim", str(path), "--config", CONFIG, "--seed", "1", "--stall", "1:2", "--json",
-               "--verilator-flags", " ".join(B.QUICK_FLAGS)])
+               "--verilator-flags", " ".join(B.QUICK_FLAGS), "--no-pgo"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["bit_exact"] and out["sim"]["build_cached"]
     assert len(out["grids"]) == out["golden_grids"] >= 2
@@ -181,7 +181,7 @@ def test_cli_sim_json(setup, tmp_path, capsys):
         assert g["busy_cycles"] == {f"conv{k}": cfg.sweep_cycles(k) + 9 for k in (2, 3, 4, 5)}
     # the same run as text: one row per grid with latency in cycles and us and the load
     rc = main(["sim", str(path), "--config", CONFIG, "--seed", "1", "--stall", "1:2",
-               "--verilator-flags", " ".join(B.QUICK_FLAGS)])
+               "--verilator-flags", " ".join(B.QUICK_FLAGS), "--no-pgo"])
     text = capsys.readouterr().out.splitlines()
     assert rc == 0 and text[-1].startswith("verdict: bit-exact with golden")
     head = next(i for i, ln in enumerate(text) if ln.startswith("segment"))

@@ -39,7 +39,7 @@ def _run(args) -> int:
     from efgcn.golden import packing, pipeline, quant
     require("verilator", "sim", what="efgcn sim")
     from efgcn.sim import build as B
-    from efgcn.sim import native
+    from efgcn.sim import native, pgo
     pace, stall = _pace(args.pace), _stall(args.stall)
     if args.model:
         from efgcn.bundle import hw_config, load_bundle
@@ -57,7 +57,8 @@ def _run(args) -> int:
     beats = packing.events_to_beats(ev, cfg.sensor_w, cfg.sensor_h)
     hw = B.hw_sources(cfg, params)
     print(f"efgcn sim: building {cfg.name} (cached after the first time) ...", file=sys.stderr)
-    nb = B.build(hw, args.verilator_flags.split() if args.verilator_flags else B.DEFAULT_FLAGS)
+    flags = args.verilator_flags.split() if args.verilator_flags else B.DEFAULT_FLAGS
+    nb = B.build(hw, flags) if args.no_pgo else pgo.build(cfg, params, flags)
     print(f"efgcn sim: simulating {len(beats)} beats, pace {args.pace} ...", file=sys.stderr)
     res = native.run(cfg, params, beats, pace=pace, stall=stall, native_build=nb,
                      max_cycles=args.max_cycles)
@@ -141,6 +142,9 @@ def register(sub) -> None:
                    help="cycle limit (default: a generous bound from the stream)")
     p.add_argument("--verilator-flags", help="Verilator options of the build, one string "
                                              "(default: efgcn.sim.build.DEFAULT_FLAGS)")
+    p.add_argument("--no-pgo", action="store_true",
+                   help="one compile, no profile-guided second one (efgcn.sim.pgo): the first "
+                        "build takes half as long, the simulation about 1.3x longer")
     p.add_argument("--seed", type=int, default=0, help="random parameters' seed (no --model)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)

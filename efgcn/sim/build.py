@@ -43,6 +43,11 @@ DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "--x-assign", "fast", "--x-initial", "f
                                   "-CFLAGS", "-O3")
 # For tests: a quicker C++ compile (-O0 compiles no faster here and simulates 3x slower).
 QUICK_FLAGS: tuple[str, ...] = ("--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O1")
+# GCC profile-guided optimisation (efgcn.sim.pgo): an instrumented build writes one .gcda per
+# object when it exits; the optimised build reads them from its own object folder.
+PGO_GENERATE: tuple[str, ...] = ("-CFLAGS", "-fprofile-generate", "-LDFLAGS", "-fprofile-generate")
+PGO_USE: tuple[str, ...] = ("-CFLAGS", "-fprofile-use", "-CFLAGS", "-fprofile-correction",
+                            "-CFLAGS", "-Wno-missing-profile")
 
 
 def regmap_header() -> str:
@@ -152,22 +157,32 @@ def rtl_files() -> list[Path]:
     return sorted(RTL_SV.rglob("*.sv")) + [WRAPPER]
 
 
-def build_key(hw: HwSources, flags) -> str:
+def build_key(hw: HwSources, flags, profile: str = "") -> str:
+    """Hash of everything a build depends on; `profile` names the PGO profile it reads."""
     h = hashlib.sha256()
     h.update(verilator_version().encode() + b"\0" + "\0".join(flags).encode())
+    h.update(profile.encode())
     for p in [*rtl_files(), HARNESS, *hw.packages, *hw.weights]:
         h.update(p.name.encode() + b"\0" + p.read_bytes())
     h.update(regmap_header().encode())
     return h.hexdigest()[:16]
 
 
+def build_folder(hw: HwSources, flags, profile: str = "") -> Path:
+    """Where build(hw, flags) puts its executable (obj/efgcn_sim) and run files."""
+    key = build_key(hw, tuple(flags), profile)
+    return cache_root() / "build" / f"{hw.folder.name.rsplit('-', 1)[0]}-{key}"
+
+
 def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
-          log=None) -> NativeBuild:
-    """The harness executable for `hw` built with Verilator `flags` (cached by content)."""
+          log=None, profile: tuple[str, Path] | None = None) -> NativeBuild:
+    """The harness executable for `hw` built with Verilator `flags` (cached by content).
+    profile: (name, folder) of a GCC profile (efgcn.sim.pgo): its .gcda files are copied into
+    the object folder before the compile; the name is part of the cache key."""
     flags = tuple(flags)
     setup_verilator()
-    key = build_key(hw, flags)
-    folder = cache_root() / "build" / f"{hw.folder.name.rsplit('-', 1)[0]}-{key}"
+    folder = build_folder(hw, flags, profile[0] if profile else "")
+    key = folder.name.rsplit("-", 1)[1]
     exe = folder / "obj" / EXE
     folder.parent.mkdir(parents=True, exist_ok=True)
     with open(folder.parent / f".{folder.name}.lock", "w") as lock:
@@ -178,6 +193,9 @@ def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
         shutil.rmtree(folder, ignore_errors=True)
         (folder / "obj").mkdir(parents=True)
         (folder / "efgcn_regmap.h").write_text(regmap_header())
+        if profile:
+            for g in Path(profile[1]).glob("*.gcda"):
+                shutil.copyfile(g, folder / "obj" / g.name)
         for w in hw.weights:
             shutil.copyfile(w, folder / w.name)
         pkgs = sorted(RTL_SV.rglob("*_pkg.sv"))
@@ -187,7 +205,11 @@ def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
                "-CFLAGS", f"-I{folder}", *flags,
                *map(str, hw.packages), *map(str, pkgs), str(WRAPPER), str(HARNESS)]
         (folder / "verilator_cmd.txt").write_text(" ".join(cmd) + "\n")
-        res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+        env = dict(os.environ)
+        if profile or "-fprofile-generate" in flags:
+            # a cached object would carry another folder's profile path, or none
+            env["OBJCACHE"] = ""
+        res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env)
         (folder / "build.log").write_text(res.stdout + res.stderr)
         if res.returncode or not exe.is_file():
             tail = [ln for ln in (res.stdout + res.stderr).splitlines() if "rror" in ln][:3]

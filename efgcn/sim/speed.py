@@ -17,27 +17,29 @@ from pathlib import Path
 
 import numpy as np
 
-from efgcn.sim.build import QUICK_FLAGS
+from efgcn.sim.build import DEFAULT_FLAGS, QUICK_FLAGS
 
-# (name, Verilator flags): each adds to or changes the one before it; no variant traces
-# (no --trace: tracing is off in every build).
-VARIANTS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("quick (tests)", QUICK_FLAGS),
-    ("plain", ()),
-    ("-O3", ("-O3",)),
-    ("-O3 x-fast", ("-O3", "--x-assign", "fast", "--x-initial", "fast")),
+# (name, Verilator flags, PGO): each adds to or changes the one before it; no variant traces
+# (no --trace: tracing is off in every build). PGO: efgcn.sim.pgo's two-pass GCC build.
+VARIANTS: tuple[tuple[str, tuple[str, ...], bool], ...] = (
+    ("quick (tests)", QUICK_FLAGS, False),
+    ("plain", (), False),
+    ("-O3", ("-O3",), False),
+    ("-O3 x-fast", ("-O3", "--x-assign", "fast", "--x-initial", "fast"), False),
     ("-O3 x-fast -CFLAGS -O2", ("-O3", "--x-assign", "fast", "--x-initial", "fast",
-                                "-CFLAGS", "-O2")),
-    ("-O3 x-fast -CFLAGS -O3", ("-O3", "--x-assign", "fast", "--x-initial", "fast",
-                                "-CFLAGS", "-O3")),
+                                "-CFLAGS", "-O2"), False),
+    ("-O3 x-fast -CFLAGS -O3", DEFAULT_FLAGS, False),
     ("-O3 x-fast -CFLAGS -O2 --output-split 20000",
      ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2",
-      "--output-split", "20000")),
+      "--output-split", "20000"), False),
     ("-O3 x-fast -CFLAGS -O2 --threads 2",
-     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2", "--threads", "2")),
-    ("-O3 x-fast -CFLAGS -O3 -march=native",
-     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O3", "-CFLAGS",
-      "-march=native")),
+     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2", "--threads", "2"),
+     False),
+    ("-O3 x-fast -CFLAGS -O3 -march=native", DEFAULT_FLAGS + ("-CFLAGS", "-march=native"),
+     False),
+    ("-O3 x-fast -CFLAGS -O3 + PGO (default of efgcn sim)", DEFAULT_FLAGS, True),
+    ("-O3 x-fast -CFLAGS -O3 -march=native + PGO", DEFAULT_FLAGS + ("-CFLAGS", "-march=native"),
+     True),
 )
 
 
@@ -66,7 +68,7 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
     from efgcn.golden import pipeline
     from efgcn.golden.quant import random_params
     from efgcn.sim import build as B
-    from efgcn.sim import native
+    from efgcn.sim import native, pgo
     cfg = get_config(config)
     qp = random_params(cfg, 1)
     beats = bench_stream(cfg, events, windows)
@@ -85,14 +87,15 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             Path(out).write_text(json.dumps(res, indent=2))
 
-    for name, flags in [v for _ in range(passes) for v in variants]:
+    for name, flags, use_pgo in [v for _ in range(passes) for v in variants]:
         log(f"[bench_native] {name}: building ({load_note()})")
-        nb = B.build(hw, flags)
+        nb = pgo.build(cfg, qp, flags) if use_pgo else B.build(hw, flags)
         log(f"[bench_native] {name}: build {nb.build_s:.0f} s{' (cached)' if nb.cached else ''}; "
             f"running ({load_note()})")
         r = native.run(cfg, qp, beats, native_build=nb)
         diffs = native.compare_beats(expected, r.bursts)
-        row = {"variant": name, "flags": list(flags), "build_s": nb.build_s, "cached": nb.cached,
+        row = {"variant": name, "flags": list(flags), "pgo": use_pgo, "build_s": nb.build_s,
+               "cached": nb.cached,
                "cycles": r.cycles, "wall_s": r.wall_s, "cpu_s": r.cpu_s,
                "cycles_per_s": r.cycles_per_s, "cycles_per_cpu_s": r.cycles_per_cpu_s,
                "bit_exact": not diffs, "load": load_note()}
