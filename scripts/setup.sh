@@ -6,13 +6,16 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 venv="${EFGCN_VENV:-$here/.venv}"
 
 # Debian packages the flow needs: Icarus (second simulator), tclsh (Vivado-flow check), make,
-# ccache.
+# ccache, clang.
 missing=()
 command -v iverilog >/dev/null 2>&1 || missing+=(iverilog)
 command -v tclsh >/dev/null 2>&1 || missing+=(tcl)
 command -v make >/dev/null 2>&1 || missing+=(make)
 # ccache: Verilator builds reuse its runtime objects (efgcn/sim/build.py OBJCACHE)
 command -v ccache >/dev/null 2>&1 || missing+=(ccache)
+# clang and llvm-profdata: the native simulation's compiler and its profile tool (build.py)
+command -v clang++ >/dev/null 2>&1 || missing+=(clang)
+command -v llvm-profdata >/dev/null 2>&1 || missing+=(llvm)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then sudo_cmd=""; else sudo_cmd="sudo"; fi
   $sudo_cmd apt-get update -qq

@@ -43,11 +43,28 @@ DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "--x-assign", "fast", "--x-initial", "f
                                   "-CFLAGS", "-O3")
 # For tests: a quicker C++ compile (-O0 compiles no faster here and simulates 3x slower).
 QUICK_FLAGS: tuple[str, ...] = ("--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O1")
-# GCC profile-guided optimisation (efgcn.sim.pgo): an instrumented build writes one .gcda per
-# object when it exits; the optimised build reads them from its own object folder.
-PGO_GENERATE: tuple[str, ...] = ("-CFLAGS", "-fprofile-generate", "-LDFLAGS", "-fprofile-generate")
-PGO_USE: tuple[str, ...] = ("-CFLAGS", "-fprofile-use", "-CFLAGS", "-fprofile-correction",
-                            "-CFLAGS", "-Wno-missing-profile")
+# The C++ compiler: clang where clang++ and llvm-profdata are installed (scripts/setup.sh
+# installs them): on b-128-100ms its -O3 code simulated about 1.1x faster than g++ 12's and
+# its -O1 build compiled in 12 s instead of 16 (README, performance). EFGCN_CXX=gcc|clang
+# chooses. Its runtime needs libatomic for the 16-byte atomics g++ inlines.
+CLANG_FLAGS: tuple[str, ...] = ("-MAKEFLAGS", "CXX=clang++", "-MAKEFLAGS", "LINK=clang++",
+                                "-LDFLAGS", "-latomic")
+
+
+def compiler() -> str:
+    """"clang" or "gcc": the compiler of native builds (CLANG_FLAGS)."""
+    want = os.environ.get("EFGCN_CXX", "")
+    if want not in ("", "gcc", "clang"):
+        raise SimError(f"EFGCN_CXX: want gcc or clang, got {want!r}")
+    have = bool(shutil.which("clang++") and shutil.which("llvm-profdata"))
+    if want == "clang" and not have:
+        raise SimError("EFGCN_CXX=clang: clang++ or llvm-profdata is not installed")
+    return want or ("clang" if have else "gcc")
+
+
+def with_compiler(flags, cxx: str) -> tuple[str, ...]:
+    """Every Verilator flag of a build of `flags` with compiler `cxx`."""
+    return tuple(flags) + (CLANG_FLAGS if cxx == "clang" else ())
 
 
 def regmap_header() -> str:
@@ -144,7 +161,8 @@ class NativeBuild:
     exe: Path
     folder: Path                      # also the run folder: the weight files are here
     key: str
-    flags: tuple[str, ...]
+    flags: tuple[str, ...]            # the caller's Verilator flags (CLANG_FLAGS not included)
+    compiler: str                     # "clang" or "gcc"
     build_s: float                    # wall seconds this call spent building (0: cached)
     cached: bool
 
@@ -169,7 +187,8 @@ def build_key(hw: HwSources, flags, profile: str = "") -> str:
 
 
 def build_folder(hw: HwSources, flags, profile: str = "") -> Path:
-    """Where build(hw, flags) puts its executable (obj/efgcn_sim) and run files."""
+    """Where build() puts the executable (obj/efgcn_sim) and run files of `flags` (every
+    Verilator flag, CLANG_FLAGS included)."""
     key = build_key(hw, tuple(flags), profile)
     return cache_root() / "build" / f"{hw.folder.name.rsplit('-', 1)[0]}-{key}"
 
@@ -181,32 +200,35 @@ def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
     the object folder before the compile; the name is part of the cache key."""
     flags = tuple(flags)
     setup_verilator()
-    folder = build_folder(hw, flags, profile[0] if profile else "")
+    cxx = compiler()
+    every = with_compiler(flags, cxx)
+    folder = build_folder(hw, every, profile[0] if profile else "")
     key = folder.name.rsplit("-", 1)[1]
     exe = folder / "obj" / EXE
     folder.parent.mkdir(parents=True, exist_ok=True)
     with open(folder.parent / f".{folder.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)       # one builder per key; others wait, then reuse
         if exe.is_file():
-            return NativeBuild(exe, folder, key, flags, 0.0, True)
+            return NativeBuild(exe, folder, key, flags, cxx, 0.0, True)
         t0 = time.time()
         shutil.rmtree(folder, ignore_errors=True)
         (folder / "obj").mkdir(parents=True)
         (folder / "efgcn_regmap.h").write_text(regmap_header())
-        if profile:
-            for g in Path(profile[1]).glob("*.gcda"):
-                shutil.copyfile(g, folder / "obj" / g.name)
+        if profile:                            # .gcda (gcc) or .profdata (clang) files
+            for g in Path(profile[1]).iterdir():
+                if g.suffix in (".gcda", ".profdata"):
+                    shutil.copyfile(g, folder / "obj" / g.name)
         for w in hw.weights:
             shutil.copyfile(w, folder / w.name)
         pkgs = sorted(RTL_SV.rglob("*_pkg.sv"))
         cmd = ["verilator", "--cc", "--exe", "--build", "-j", str(jobs or os.cpu_count() or 1),
                "--top-module", TOP, "-Mdir", str(folder / "obj"), "-o", EXE,
                "-Wno-fatal", "-Wno-lint", "-Wno-style", "-y", str(RTL_SV), "+libext+.sv",
-               "-CFLAGS", f"-I{folder}", *flags,
+               "-CFLAGS", f"-I{folder}", *every,
                *map(str, hw.packages), *map(str, pkgs), str(WRAPPER), str(HARNESS)]
         (folder / "verilator_cmd.txt").write_text(" ".join(cmd) + "\n")
         env = dict(os.environ)
-        if profile or "-fprofile-generate" in flags:
+        if profile or any(f.startswith("-fprofile") for f in flags):
             # a cached object would carry another folder's profile path, or none
             env["OBJCACHE"] = ""
         res = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env)
@@ -218,4 +240,4 @@ def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
         dt = time.time() - t0
         if log:
             log(f"built {exe} in {dt:.1f} s")
-        return NativeBuild(exe, folder, key, flags, dt, False)
+        return NativeBuild(exe, folder, key, flags, cxx, dt, False)

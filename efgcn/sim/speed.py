@@ -19,27 +19,27 @@ import numpy as np
 
 from efgcn.sim.build import DEFAULT_FLAGS, QUICK_FLAGS
 
-# (name, Verilator flags, PGO): each adds to or changes the one before it; no variant traces
-# (no --trace: tracing is off in every build). PGO: efgcn.sim.pgo's two-pass GCC build.
-VARIANTS: tuple[tuple[str, tuple[str, ...], bool], ...] = (
-    ("quick (tests)", QUICK_FLAGS, False),
-    ("plain", (), False),
-    ("-O3", ("-O3",), False),
-    ("-O3 x-fast", ("-O3", "--x-assign", "fast", "--x-initial", "fast"), False),
-    ("-O3 x-fast -CFLAGS -O2", ("-O3", "--x-assign", "fast", "--x-initial", "fast",
-                                "-CFLAGS", "-O2"), False),
-    ("-O3 x-fast -CFLAGS -O3", DEFAULT_FLAGS, False),
-    ("-O3 x-fast -CFLAGS -O2 --output-split 20000",
-     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2",
-      "--output-split", "20000"), False),
-    ("-O3 x-fast -CFLAGS -O2 --threads 2",
-     ("-O3", "--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O2", "--threads", "2"),
-     False),
-    ("-O3 x-fast -CFLAGS -O3 -march=native", DEFAULT_FLAGS + ("-CFLAGS", "-march=native"),
-     False),
-    ("-O3 x-fast -CFLAGS -O3 + PGO (default of efgcn sim)", DEFAULT_FLAGS, True),
-    ("-O3 x-fast -CFLAGS -O3 -march=native + PGO", DEFAULT_FLAGS + ("-CFLAGS", "-march=native"),
-     True),
+# (name, Verilator flags, PGO, compiler): each adds to or changes the one before it; no
+# variant traces (no --trace: tracing is off in every build). PGO: efgcn.sim.pgo's two-pass
+# build. Compiler: "gcc" or "clang" (efgcn.sim.build.compiler()).
+_X = ("-O3", "--x-assign", "fast", "--x-initial", "fast")
+VARIANTS: tuple[tuple[str, tuple[str, ...], bool, str], ...] = (
+    ("quick (tests), gcc", QUICK_FLAGS, False, "gcc"),
+    ("plain, gcc", (), False, "gcc"),
+    ("-O3, gcc", ("-O3",), False, "gcc"),
+    ("-O3 x-fast, gcc", _X, False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O2, gcc", _X + ("-CFLAGS", "-O2"), False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O3, gcc", DEFAULT_FLAGS, False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O2 --output-split 20000, gcc",
+     _X + ("-CFLAGS", "-O2", "--output-split", "20000"), False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O2 --threads 2, gcc", _X + ("-CFLAGS", "-O2", "--threads", "2"),
+     False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O3 -march=native, gcc", DEFAULT_FLAGS + ("-CFLAGS", "-march=native"),
+     False, "gcc"),
+    ("-O3 x-fast -CFLAGS -O3 + PGO, gcc", DEFAULT_FLAGS, True, "gcc"),
+    ("quick (tests), clang", QUICK_FLAGS, False, "clang"),
+    ("-O3 x-fast -CFLAGS -O3, clang", DEFAULT_FLAGS, False, "clang"),
+    ("-O3 x-fast -CFLAGS -O3 + PGO, clang (efgcn sim's default)", DEFAULT_FLAGS, True, "clang"),
 )
 
 
@@ -81,20 +81,29 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
                        f"--config {config} --events {events} --windows {windows}"
                        f"{'' if cocotb else ' --no-cocotb'} ({load_note()} at the start)"}
     hw = B.hw_sources(cfg, qp)
+    had_cxx = os.environ.get("EFGCN_CXX")
 
     def save():
         if out:
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             Path(out).write_text(json.dumps(res, indent=2))
 
-    for name, flags, use_pgo in [v for _ in range(passes) for v in variants]:
+    for name, flags, use_pgo, cxx in [v for _ in range(passes) for v in variants]:
         log(f"[bench_native] {name}: building ({load_note()})")
-        nb = pgo.build(cfg, qp, flags) if use_pgo else B.build(hw, flags)
+        os.environ["EFGCN_CXX"] = cxx
+        try:
+            nb = pgo.build(cfg, qp, flags) if use_pgo else B.build(hw, flags)
+        finally:
+            if had_cxx is None:
+                del os.environ["EFGCN_CXX"]
+            else:
+                os.environ["EFGCN_CXX"] = had_cxx
         log(f"[bench_native] {name}: build {nb.build_s:.0f} s{' (cached)' if nb.cached else ''}; "
             f"running ({load_note()})")
         r = native.run(cfg, qp, beats, native_build=nb)
         diffs = native.compare_beats(expected, r.bursts)
-        row = {"variant": name, "flags": list(flags), "pgo": use_pgo, "build_s": nb.build_s,
+        row = {"variant": name, "flags": list(flags), "pgo": use_pgo, "compiler": nb.compiler,
+               "build_s": nb.build_s,
                "cached": nb.cached,
                "cycles": r.cycles, "wall_s": r.wall_s, "cpu_s": r.cpu_s,
                "cycles_per_s": r.cycles_per_s, "cycles_per_cpu_s": r.cycles_per_cpu_s,
@@ -134,6 +143,12 @@ def table(res: dict) -> str:
         rows.append(f"| native | {r['variant']} | {r['build_s']:.0f} | {r['cycles']:,} | "
                     f"{r['wall_s']:.1f} | {r.get('cpu_s', 0):.1f} | {r['cycles_per_s']:,.0f} | "
                     f"{r.get('cycles_per_cpu_s', 0):,.0f} | {ratio} | {r['bit_exact']} |")
+    by = {}
+    for r in res["native"]:
+        by.setdefault(r["variant"], []).append(r.get("cycles_per_cpu_s", 0))
+    if any(len(v) > 1 for v in by.values()):
+        rows.append(f"| median of {max(map(len, by.values()))} passes, cycles/CPU s: " + "; ".join(
+            f"{k} {float(np.median(v)):,.0f}" for k, v in by.items()) + " |||||||||")
     c = res.get("cocotb")
     if c:
         rows.append(f"| cocotb | efgcn.sim.cocotb_path COCOTB_FLAGS | {c['build_s']:.0f} | "
