@@ -87,8 +87,8 @@ module efgcn_core_regs
       for (int k = 0; k < N_CNT; k++) begin
         if (ctrl_clr || ctrl_preset)
           cnt_q[CNT_W*k +: CNT_W] <= cnt_load + CNT_W'(inc[k]);
-        else
-          cnt_q[CNT_W*k +: CNT_W] <= cnt_q[CNT_W*k +: CNT_W] + CNT_W'(inc[k]);
+        else if (inc[k])                   // a clock enable: no 64-bit add in idle cycles
+          cnt_q[CNT_W*k +: CNT_W] <= cnt_q[CNT_W*k +: CNT_W] + CNT_W'(1);
         if (ctrl_snap)                     snap_q[CNT_W*k +: CNT_W] <= cnt_q[CNT_W*k +: CNT_W];
         else if (ctrl_clr || ctrl_preset)  snap_q[CNT_W*k +: CNT_W] <= cnt_load;
       end

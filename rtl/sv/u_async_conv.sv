@@ -203,16 +203,22 @@ module u_async_conv
   logic signed [ACC_W-1:0] run_d [DIM1];
   logic done;                                          // a token's last step at stage NC
 
+  // run_d is only loaded in an active stage-NC cycle; the hold otherwise keeps a simulator
+  // from comparing DIM1 * N_UNITS accumulators in every idle cycle
   always_comb begin
-    for (int o = 0; o < DIM1; o++) begin
-      logic signed [ACC_W-1:0] mx;
-      mx = first_q[NC] ? ACC_MIN : run_q[o];
-      for (int u = 0; u < N_UNITS; u++) begin
-        logic signed [ACC_W-1:0] a;
-        a = acc_u[ACC_W*(u*DIM1 + o) +: ACC_W];
-        if (vld_q[NC-1][u] && a > mx) mx = a;
+    logic signed [ACC_W-1:0] mx, a;
+    mx = '0;
+    a  = '0;
+    for (int o = 0; o < DIM1; o++) run_d[o] = run_q[o];
+    if (act_q[NC]) begin
+      for (int o = 0; o < DIM1; o++) begin
+        mx = first_q[NC] ? ACC_MIN : run_q[o];
+        for (int u = 0; u < N_UNITS; u++) begin
+          a = acc_u[ACC_W*(u*DIM1 + o) +: ACC_W];
+          if (vld_q[NC-1][u] && a > mx) mx = a;
+        end
+        run_d[o] = mx;
       end
-      run_d[o] = mx;
     end
     done = act_q[NC] && last_q[NC];
   end

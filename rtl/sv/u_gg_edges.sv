@@ -266,17 +266,21 @@ module u_gg_edges
   logic                      e_p_q;
   logic [4*NS-1:0]           rec_q, rec_d;
 
+  // The E-stage fields are read only with e_act_q or e_last_q, both set from a busy cycle,
+  // and rec_d differs from rec_q only with e_act_q: clock enables, so idle cycles copy nothing
   always_ff @(posedge clk_i) begin
-    e_act_q  <= busy_q && cur_event;
-    e_k_q    <= k_q;
-    e_rot_q  <= rot;
-    e_inr_q  <= v_inr;
-    e_kind_q <= cur_kind_q;
-    e_x_q    <= cur_x_q;
-    e_y_q    <= cur_y_q;
-    e_tick_q <= cur_tick_q;
-    e_p_q    <= cur_p_q;
-    rec_q    <= rec_d;
+    e_act_q <= busy_q && cur_event;
+    if (busy_q) begin
+      e_k_q    <= k_q;
+      e_rot_q  <= rot;
+      e_inr_q  <= v_inr;
+      e_kind_q <= cur_kind_q;
+      e_x_q    <= cur_x_q;
+      e_y_q    <= cur_y_q;
+      e_tick_q <= cur_tick_q;
+      e_p_q    <= cur_p_q;
+    end
+    if (e_act_q) rec_q <= rec_d;
   end
 
   always_ff @(posedge clk_i) begin

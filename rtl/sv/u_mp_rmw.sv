@@ -128,7 +128,7 @@ module u_mp_rmw #(
   logic [ADDR_W-1:0]   addr1_q, addr2_q, wr_addr_q, wr2_addr_q;
   logic [ADJ_W-1:0]    adj1_q, adj2_q;
   logic [BITS*DIM-1:0] feat1_q, feat2_q;
-  logic [DW-1:0]       rd_q, wr_data_q, wr2_data_q, base, merged;
+  logic [DW-1:0]       rd_q, wr_data_q, wr2_data_q, base;
 
   always_ff @(posedge clk_i) begin
     if (rst_i) begin
@@ -148,21 +148,30 @@ module u_mp_rmw #(
     if (wr_v_q && wr_addr_q == addr2_q)         base = wr_data_q;   // written this cycle
     else if (wr2_v_q && wr2_addr_q == addr2_q)  base = wr2_data_q;  // written last cycle
     else                                        base = rd_q;
-    merged = merge(base, adj2_q, feat2_q);
   end
 
-  always_ff @(posedge clk_i) begin  // datapath: no reset
-    addr1_q    <= addr0_q;
-    adj1_q     <= adj0_q;
-    feat1_q    <= feat0_q;
-    addr2_q    <= addr1_q;
-    adj2_q     <= adj1_q;
-    feat2_q    <= feat1_q;
-    rd_q       <= mem_rdata_i;
-    wr_addr_q  <= addr2_q;
-    wr_data_q  <= merged;
-    wr2_addr_q <= wr_addr_q;
-    wr2_data_q <= wr_data_q;
+  // Datapath, no reset; each stage loads only when its valid does (clock enables: nothing is
+  // recomputed or copied in idle cycles)
+  always_ff @(posedge clk_i) begin
+    if (rd_go) begin
+      addr1_q <= addr0_q;
+      adj1_q  <= adj0_q;
+      feat1_q <= feat0_q;
+    end
+    if (v1_q) begin
+      addr2_q <= addr1_q;
+      adj2_q  <= adj1_q;
+      feat2_q <= feat1_q;
+      rd_q    <= mem_rdata_i;
+    end
+    if (v2_q) begin
+      wr_addr_q <= addr2_q;
+      wr_data_q <= merge(base, adj2_q, feat2_q);
+    end
+    if (wr_v_q) begin
+      wr2_addr_q <= wr_addr_q;
+      wr2_data_q <= wr_data_q;
+    end
   end
 
   assign mem_rd_o    = rd_go;

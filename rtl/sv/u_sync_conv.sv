@@ -354,8 +354,9 @@ module u_sync_conv #(
     else if (en) v_q <= {v_q[6:1], issue};
   end
 
+  // stage-1 fields load only with an issued item (v_q[1] next): stage 1 is read only then
   always_ff @(posedge clk_i) begin
-    if (en) begin
+    if (issue) begin
       k1   <= k0;
       kx1  <= kx0;
       ky1  <= ky0;
@@ -491,8 +492,9 @@ module u_sync_conv #(
   logic [AW-1:0]   a6;
   logic [17:0]     adj6;
 
+  // they shift only while an item is in stages 1..5 (an empty pipe's fields are never read)
   always_ff @(posedge clk_i) begin
-    if (en) begin
+    if (en && v_q[5:1] != '0) begin
       va_p  <= {va_p[3:0], va1};
       vb_p  <= {vb_p[3:0], vb1};
       fe_p  <= {fe_p[3:0], fe1};

@@ -205,12 +205,19 @@ module u_sync_pool #(
 
   assign cadj = remap(adj_q, xlo0, xlo1, ylo0, ylo1, tpos_q == '0);
 
+  // the maxima are only written in S_WRITE; the held record otherwise keeps a simulator from
+  // comparing DIM features in every idle cycle
   always_comb begin
-    for (int f = 0; f < DIM; f++) begin
-      logic [BITS-1:0] a, b;
-      a = mem_rdata_i[AJ + BITS*f +: BITS];
-      b = feat_q[BITS*f +: BITS];
-      mfeat[BITS*f +: BITS] = (a > b) ? a : b;
+    logic [BITS-1:0] a, b;
+    a = '0;
+    b = '0;
+    mfeat = feat_q;
+    if (state_q == S_WRITE) begin
+      for (int f = 0; f < DIM; f++) begin
+        a = mem_rdata_i[AJ + BITS*f +: BITS];
+        b = feat_q[BITS*f +: BITS];
+        mfeat[BITS*f +: BITS] = (a > b) ? a : b;
+      end
     end
   end
 
