@@ -5,6 +5,11 @@ on one b-128-100ms stream in one run (efgcn.sim.speed does the work).
     python scripts/bench_native.py [--config b-128-100ms] [--events 1500] [--windows 0.26]
                                    [--variants 0,3,6] [--passes N] [--no-cocotb]
                                    [--out docs/results/bench_native.json]
+    python scripts/bench_native.py --per-preset [--quick] [--presets a,b]
+                                   [--out docs/results/bench_native_windows.json]
+
+--per-preset: one whole TIME_WINDOW of every preset (wall time per window), through efgcn
+sim's profile-guided build (--quick: the tests' build).
 """
 from __future__ import annotations
 
@@ -23,15 +28,26 @@ def main() -> None:
     p.add_argument("--passes", type=int, default=1,
                    help="run every variant this many times, interleaved (builds are cached)")
     p.add_argument("--no-cocotb", action="store_true")
-    p.add_argument("--out", default="docs/results/bench_native.json")
+    p.add_argument("--out", default=None,
+                   help="default docs/results/bench_native.json (--per-preset: "
+                        "docs/results/bench_native_windows.json)")
+    p.add_argument("--per-preset", action="store_true")
+    p.add_argument("--quick", action="store_true", help="--per-preset with the tests' build")
+    p.add_argument("--presets", default=None, help="--per-preset: comma list (default: all)")
     a = p.parse_args()
+    if a.per_preset:
+        res = speed.run_windows(a.presets.split(",") if a.presets else None, not a.quick,
+                                a.out or "docs/results/bench_native_windows.json")
+        print(speed.windows_table(res))
+        return
     variants = speed.VARIANTS if a.variants is None else \
         tuple(speed.VARIANTS[int(i)] for i in a.variants.split(","))
-    res = speed.run_bench(a.config, a.events, a.windows, variants, not a.no_cocotb, a.out,
+    res = speed.run_bench(a.config, a.events, a.windows, variants, not a.no_cocotb,
+                          a.out or "docs/results/bench_native.json",
                           passes=a.passes)
     print(speed.table(res))
     if res.get("ratio_best_native_to_cocotb"):
-        print(f"best native ({res['best_native']}) / cocotb, per CPU second: "
+        print(f"best native median ({res['best_native']}) / cocotb, per CPU second: "
               f"{res['ratio_best_native_to_cocotb']:.1f}x")
 
 

@@ -170,7 +170,7 @@ def test_show_is_torch_free(evt_file, tmp_path):
 
 def test_plot_bench_from_committed_results(tmp_path, capsys):
     assert main(["plot", "bench", "--out", str(tmp_path)]) == 0
-    for name, size in (("latency.png", (1430, 728)), ("busy.png", (1430, 676))):
+    for name, size in (("latency.png", (1755, 754)), ("busy.png", (1430, 676))):
         assert Image.open(tmp_path / name).size == size
     assert "latency.png" in capsys.readouterr().out
 
@@ -181,9 +181,11 @@ def test_committed_results_hold_the_readme_figures():
     top = R.load(R.RESULTS_DIR / R.TOP, "bench_top")
     lat = R.load(R.RESULTS_DIR / R.LATENCY, "bench_latency")
     groups = {g[0]: g for g in latency_groups(top, lat, R.paper_latency_ms())}
-    assert list(groups) == ["S-128", "B-128", "L-128", "S/B/L-256"]
-    assert groups["B-128"][1] == [4.43, 1.82, 1.82, 0.91, 0.47, 0.21]
-    assert groups["L-128"][2] == 7.03 and groups["S/B/L-256"][2] == (4.42, 4.43)
+    # the 256 presets differ in -sparse-overlap's figures (by < 1 %), so each has its group
+    assert list(groups) == ["S-128", "B-128", "L-128", "S-256", "B-256", "L-256"]
+    assert groups["B-128"][1][:6] == [4.43, 1.82, 1.82, 0.91, 0.47, 0.21]
+    assert [round(v, 3) for v in groups["B-128"][1][6:]] == [0.369, 0.441]   # README: -sparse
+    assert groups["L-128"][2] == 7.03 and groups["L-256"][2] == (4.42, 4.43)
     loads = {(r["config"], r["layer"]): round(100 * r["load"], 1) for r in busy_rows()}
     assert max(loads.values()) == 94.4                           # README: worst load 94.4 %
     assert loads[("l-128-100ms", "conv3")] == 94.4

@@ -3,7 +3,9 @@
 
 * latency.png: latency from the last event to the last output beat per preset: ours with the
   paper schedule, -overlap and -skip-overlap on dense input (the worst case), -skip-overlap at
-  the three event rates, next to the paper's PL latency (Table 5) and the 0.5× / 0.1× targets.
+  the three event rates, -sparse-overlap on the bench's dense input (every vertex, not every
+  neighbour offset) and at 1.35 M events/s, next to the paper's PL latency (Table 5) and the
+  0.5× / 0.1× targets.
 * busy.png: sync-conv busy cycles per channel holding a vertex (a full sweep: the worst
   case the budget is for) vs the budget ΔT per layer and preset (load %):
   busy = 9·dim/m·SIZE² + 9 cycles from `Config.sweep_cycles` (the exact count the RTL tests
@@ -26,7 +28,9 @@ SERIES = (("ours, paper schedule", "top", "paper", "dense", "#4c72b0"),
           ("-skip-overlap, dense", "lat", "skip-overlap", "dense", "#8fd19e"),
           ("-skip-overlap, 1.35 M ev/s", "lat", "skip-overlap", "1.35", "#dd8452"),
           ("-skip-overlap, 0.3 M ev/s", "lat", "skip-overlap", "0.3", "#f0b27a"),
-          ("-skip-overlap, 0.06 M ev/s", "lat", "skip-overlap", "0.06", "#fbe0c3"))
+          ("-skip-overlap, 0.06 M ev/s", "lat", "skip-overlap", "0.06", "#fbe0c3"),
+          ("-sparse-overlap, bench dense", "lat", "sparse-overlap", "dense", "#8172b3"),
+          ("-sparse-overlap, 1.35 M ev/s", "lat", "sparse-overlap", "1.35", "#c44e52"))
 
 
 _LABEL_BOX = dict(facecolor="white", edgecolor="none", pad=0.8)
@@ -81,7 +85,7 @@ def plot_latency(top: dict, lat: dict, paper: dict, out, dpi: int = 130) -> Path
         raise R.ResultsError("no latency figures of the presets in the results files")
     n = len(SERIES) + 1
     width = 0.8 / n
-    fig, ax = plt.subplots(figsize=(11, 5.6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(13.5, 5.8), layout="constrained")
     for g, (label, vals, p) in enumerate(groups):
         lo, hi = (p if isinstance(p, tuple) else (p, p)) if p is not None else (None, None)
         x0 = g - 0.4 + width / 2

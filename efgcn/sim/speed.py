@@ -113,6 +113,7 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
             f"{r.cpu_s:.1f} s CPU = {r.cycles_per_s:,.0f} cycles/s wall, "
             f"{r.cycles_per_cpu_s:,.0f} per CPU s, {'bit-exact' if not diffs else diffs[0]}")
         save()
+    summarise(res)
     if cocotb:
         from efgcn.sim.cocotb_path import run_cocotb
         log(f"[bench_native] cocotb: building and running ({load_note()})")
@@ -124,15 +125,31 @@ def run_bench(config: str = "b-128-100ms", events: int = 1500, windows: float = 
         for r in res["native"]:                       # same stream, same run
             r["ratio_to_cocotb"] = r["cycles_per_s"] / c.cycles_per_s
             r["ratio_to_cocotb_cpu"] = r["cycles_per_cpu_s"] / c.cycles_per_cpu_s
-        best = max(res["native"], key=lambda r: r["cycles_per_cpu_s"] if r["bit_exact"] else 0)
-        res["best_native"] = best["variant"]
-        res["ratio_best_native_to_cocotb"] = best["ratio_to_cocotb_cpu"]
+        summarise(res)
+        best = {"variant": res["best_native"],
+                "ratio_to_cocotb_cpu": res["ratio_best_native_to_cocotb"]}
         log(f"[bench_native] cocotb: {c.cycles:,} cycles in {c.wall_s:.1f} s wall = "
             f"{c.cycles_per_s:,.0f} cycles/s, {c.cycles_per_cpu_s:,.0f} per CPU s (start-up "
             f"included); best native ({best['variant']}) / cocotb = "
             f"{res['ratio_best_native_to_cocotb']:.1f}x per CPU s")
     save()
     return res
+
+
+def summarise(res: dict) -> None:
+    """Per variant the median cycles/CPU s over its passes (exact runs only); the best median
+    and its ratio to cocotb's cycles/CPU s on the same stream."""
+    by: dict[str, list[float]] = {}
+    for r in res["native"]:
+        if r["bit_exact"]:
+            by.setdefault(r["variant"], []).append(r["cycles_per_cpu_s"])
+    res["median_cycles_per_cpu_s"] = {k: float(np.median(v)) for k, v in by.items()}
+    if res["median_cycles_per_cpu_s"]:
+        best = max(res["median_cycles_per_cpu_s"], key=res["median_cycles_per_cpu_s"].get)
+        res["best_native"] = best
+        if res.get("cocotb"):
+            res["ratio_best_native_to_cocotb"] = (res["median_cycles_per_cpu_s"][best]
+                                                  / res["cocotb"]["cycles_per_cpu_s"])
 
 
 def table(res: dict) -> str:
@@ -143,16 +160,67 @@ def table(res: dict) -> str:
         rows.append(f"| native | {r['variant']} | {r['build_s']:.0f} | {r['cycles']:,} | "
                     f"{r['wall_s']:.1f} | {r.get('cpu_s', 0):.1f} | {r['cycles_per_s']:,.0f} | "
                     f"{r.get('cycles_per_cpu_s', 0):,.0f} | {ratio} | {r['bit_exact']} |")
-    by = {}
-    for r in res["native"]:
-        by.setdefault(r["variant"], []).append(r.get("cycles_per_cpu_s", 0))
-    if any(len(v) > 1 for v in by.values()):
-        rows.append(f"| median of {max(map(len, by.values()))} passes, cycles/CPU s: " + "; ".join(
-            f"{k} {float(np.median(v)):,.0f}" for k, v in by.items()) + " |||||||||")
+    med = res.get("median_cycles_per_cpu_s", {})
+    if len(med) < len(res["native"]):
+        rows.append("| median over passes, cycles/CPU s: " + "; ".join(
+            f"{k} {v:,.0f}" for k, v in med.items()) + " |||||||||")
     c = res.get("cocotb")
     if c:
         rows.append(f"| cocotb | efgcn.sim.cocotb_path COCOTB_FLAGS | {c['build_s']:.0f} | "
                     f"{c['cycles']:,} | {c['wall_s']:.1f} | {c.get('cpu_s', 0):.1f} | "
                     f"{c['cycles_per_s']:,.0f} | {c.get('cycles_per_cpu_s', 0):,.0f} | 1.0x | "
                     f"{c['bit_exact']} |")
+    return "\n".join(rows)
+
+
+def run_windows(presets=None, use_pgo: bool = True, out: Path | None = None,
+                log=print) -> dict:
+    """One whole TIME_WINDOW per preset (efgcn.sim.streams.WINDOW_RATE_HZ: synthetic-dataset
+    events at a paper rate, then a flush), at full input speed, through the native build
+    (profile-guided: efgcn sim's default; else the tests' quick flags), checked against
+    golden: simulated cycles, wall and CPU seconds of the run, build seconds apart."""
+    from efgcn.config import get_config
+    from efgcn.golden import pipeline
+    from efgcn.golden.quant import random_params
+    from efgcn.sim import build as B
+    from efgcn.sim import native, pgo, streams
+    names = list(presets or streams.WINDOW_RATE_HZ)
+    res = {"build": "pgo (efgcn sim default)" if use_pgo else "quick (tests)",
+           "compiler": B.compiler(), "verilator": B.verilator_version(), "rows": [],
+           "measured": f"{time.strftime('%Y-%m-%d')}, python scripts/bench_native.py "
+                       f"--per-preset{'' if use_pgo else ' --quick'} ({load_note()} at the "
+                       f"start)"}
+    for name in names:
+        cfg = get_config(name)
+        qp = random_params(cfg, 1)
+        rate = streams.WINDOW_RATE_HZ[name]
+        ev = streams.realistic_events(cfg, rate, windows=1, seed=11)
+        beats = streams.with_flush(cfg, ev)
+        log(f"[bench_native] {name}: building ({load_note()})")
+        nb = pgo.build(cfg, qp) if use_pgo else B.build(B.hw_sources(cfg, qp), B.QUICK_FLAGS)
+        r = native.run(cfg, qp, beats, native_build=nb)
+        gold = pipeline.run(cfg, qp, beats=beats)
+        exact = not native.compare_beats(list(gold.output_beats()), r.bursts)
+        row = {"config": name, "rate_hz": rate, "events": int(len(ev)),
+               "window_ms": cfg.time_window_us / 1e3, "cycles": r.cycles,
+               "wall_s": r.wall_s, "cpu_s": r.cpu_s, "cycles_per_s": r.cycles_per_s,
+               "build_s": nb.build_s, "cached": nb.cached, "grids": len(r.bursts),
+               "bit_exact": exact, "load": load_note()}
+        res["rows"].append(row)
+        log(f"[bench_native] {name}: {len(ev):,} events, {r.cycles:,} cycles in "
+            f"{r.wall_s:.1f} s ({r.cycles_per_s:,.0f} cycles/s), build {nb.build_s:.0f} s, "
+            f"{'bit-exact' if exact else 'MISMATCH'}")
+        if out:
+            Path(out).parent.mkdir(parents=True, exist_ok=True)
+            Path(out).write_text(json.dumps(res, indent=2))
+    return res
+
+
+def windows_table(res: dict) -> str:
+    rows = ["| preset | rate [M ev/s] | events | window [ms] | cycles | wall [s] | cycles/s | "
+            "build [s] | exact |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        rows.append(f"| {r['config']} | {r['rate_hz'] / 1e6:g} | {r['events']:,} | "
+                    f"{r['window_ms']:g} | {r['cycles']:,} | {r['wall_s']:.1f} | "
+                    f"{r['cycles_per_s']:,.0f} | {r['build_s']:.0f} | {r['bit_exact']} |")
     return "\n".join(rows)

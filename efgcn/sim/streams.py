@@ -13,6 +13,15 @@ import numpy as np
 from efgcn.golden import packing
 
 PAPER_RATES_HZ = (0.06e6, 0.3e6, 1.35e6)
+_R06, _R03, _R135 = PAPER_RATES_HZ
+# preset -> the event rate of its whole-window run (the regression's and the per-preset
+# benchmark's): the three paper rates spread over the presets
+WINDOW_RATE_HZ = {
+    "s-128-100ms": _R06, "s-256-50ms": _R03, "b-128-100ms": _R135, "b-256-50ms": _R06,
+    "l-128-100ms": _R03, "l-256-50ms": _R135, "s-128-100ms-6bit": _R06,
+    "s-128-100ms-7bit": _R03, "s-128-100ms-m2": _R135, "s-128-100ms-m4": _R06,
+    "tiny-32": _R135, "tiny-64": _R03, "b-128-100ms-ii4-skip-overlap": _R135,
+}
 
 
 def realistic_events(cfg, rate_hz: float, windows: int = 1, seed: int = 0) -> np.ndarray:

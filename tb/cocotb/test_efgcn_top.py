@@ -616,10 +616,12 @@ def test_efgcn_top_dense_budget(config):
             env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
 
-# The default suite runs one paper-size preset under cocotb (b-128-100ms); the others wait for
-# EFGCN_LONG (the native regression runs whole windows, tests/test_native_regression.py).
+# Paper-size presets under cocotb wait for EFGCN_LONG: the default suite runs every preset at
+# full scale natively (a whole window each, tests/test_native_regression.py); cocotb's
+# default whole-core runs are the tiny ones (protocol, pauses, schedules, Icarus).
 @pytest.mark.parametrize("config,stim", [
-    pytest.param("s-128-100ms", "random", marks=pytest.mark.slow), ("b-128-100ms", "sample"),
+    pytest.param("s-128-100ms", "random", marks=pytest.mark.slow),
+    pytest.param("b-128-100ms", "sample", marks=pytest.mark.slow),
     pytest.param("l-128-100ms", "random", marks=pytest.mark.slow),
     pytest.param("s-256-50ms", "sample", marks=pytest.mark.slow)])
 def test_efgcn_top_preset(config, stim):
