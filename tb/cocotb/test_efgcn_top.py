@@ -569,13 +569,14 @@ def test_efgcn_top_tiny(config):
             env={"EFGCN_TOP_WINDOWS": "3" if config == "tiny-32" else "2"})
 
 
-# The default suite runs sparse-overlap (offset skipping and the row overlap together); the
-# single schedules and skip-overlap run with EFGCN_LONG (each is also in the u_sync_conv
-# module set, and b-128-100ms-ii4-skip-overlap runs a whole window natively by default).
+# The schedules run with EFGCN_LONG under cocotb: each is in the u_sync_conv module set, and
+# the default suite runs whole windows natively of tiny-32-sparse-overlap and
+# b-128-100ms-ii4-skip-overlap (tests/test_native_regression.py).
 @pytest.mark.parametrize("config", [pytest.param("tiny-32-skip", marks=pytest.mark.slow),
                                     pytest.param("tiny-32-overlap", marks=pytest.mark.slow),
                                     pytest.param("tiny-32-skip-overlap", marks=pytest.mark.slow),
-                                    "tiny-32-sparse-overlap"])
+                                    pytest.param("tiny-32-sparse-overlap",
+                                                 marks=pytest.mark.slow)])
 def test_efgcn_top_schedule(config):
     """The latency schedules (efgcn.config skip_empty / skip_offsets / overlap, suffixes -skip,
     -sparse, -overlap): the same full pipeline, real-time and reliability checks as the paper
