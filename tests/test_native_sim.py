@@ -288,3 +288,15 @@ def test_idle_never_reads_1_while_output_is_held(setup):
     gold = pipeline.run(cfg, qp, beats=beats)
     v = native.check_against_golden(cfg, qp, beats, res, golden_run=gold)
     assert v.exact and len(res.bursts) == len(gold.grids) >= 4
+
+
+def test_idle_rises_idle_quiet_cycles_after_the_last_beat(setup):
+    """STATUS is read every cycle: the run ends on the first idle read, which comes at least
+    IDLE_QUIET cycles after the last output beat (the core is busy through it; the final
+    RESET's NM clear keeps it busy a little longer), so an idle counter that counted faster
+    ends the run early; one that never reached IDLE_QUIET would hit the cycle limit."""
+    cfg, qp, nb = setup
+    beats = stream(cfg, 300, 0.8, seed=29)
+    res = native.run(cfg, qp, beats, native_build=nb, poll=1)
+    quiet = int(res.cycles) - int(res.grid_last[-1])
+    assert cfg.idle_quiet_cycles <= quiet <= cfg.idle_quiet_cycles + cfg.beta ** 2, quiet

@@ -105,7 +105,7 @@ def _pace_arg(pace) -> str:
 
 def run(cfg, params, beats, *, pace="max", stall: tuple[int, int] | None = None,
         max_cycles: int | None = None, flags=DEFAULT_FLAGS, out_dir=None,
-        native_build: NativeBuild | None = None, log=None) -> NativeRun:
+        native_build: NativeBuild | None = None, log=None, poll: int | None = None) -> NativeRun:
     """Stream `beats` (uint64) through efgcn_top built for (cfg, params); see the module doc.
     max_cycles: None = cycle_limit(cfg, beats, pace). out_dir: keep the harness's files
     there (default: a temporary folder). Raises SimError when the run does not finish."""
@@ -130,6 +130,8 @@ def run(cfg, params, beats, *, pace="max", stall: tuple[int, int] | None = None,
         if stall:
             n, m = stall
             cmd += ["--stall", f"{int(n)}:{int(m)}"]
+        if poll:                               # STATUS read every `poll` cycles (harness: 1024)
+            cmd += ["--poll", str(int(poll))]
         t0, c0 = time.time(), child_cpu_s()
         res = subprocess.run(cmd, cwd=nb.folder, capture_output=True, text=True)   # weights here
         wall, cpu = time.time() - t0, child_cpu_s() - c0
