@@ -44,8 +44,9 @@ DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "--x-assign", "fast", "--x-initial", "f
 # For tests: a quicker C++ compile (-O0 compiles no faster here and simulates 3x slower).
 QUICK_FLAGS: tuple[str, ...] = ("--x-assign", "fast", "--x-initial", "fast", "-CFLAGS", "-O1")
 # The C++ compiler: clang where clang++ and llvm-profdata are installed (scripts/setup.sh
-# installs them): on b-128-100ms its -O3 code simulated about 1.1x faster than g++ 12's and
-# its -O1 build compiled in 12 s instead of 16 (README, performance). EFGCN_CXX=gcc|clang
+# installs them): on b-128-100ms its code simulated 1-4 % faster than g++ 12's (29 % before
+# the RTL's clock enables) and its -O1 build compiled in 12 s instead of 16 (README,
+# performance). EFGCN_CXX=gcc|clang
 # chooses. Its runtime needs libatomic for the 16-byte atomics g++ inlines.
 CLANG_FLAGS: tuple[str, ...] = ("-MAKEFLAGS", "CXX=clang++", "-MAKEFLAGS", "LINK=clang++",
                                 "-LDFLAGS", "-latomic")
@@ -196,8 +197,9 @@ def build_folder(hw: HwSources, flags, profile: str = "") -> Path:
 def build(hw: HwSources, flags=DEFAULT_FLAGS, jobs: int | None = None,
           log=None, profile: tuple[str, Path] | None = None) -> NativeBuild:
     """The harness executable for `hw` built with Verilator `flags` (cached by content).
-    profile: (name, folder) of a GCC profile (efgcn.sim.pgo): its .gcda files are copied into
-    the object folder before the compile; the name is part of the cache key."""
+    profile: (name, folder) of a compiler profile (efgcn.sim.pgo): its .gcda (gcc) or
+    .profdata (clang) files are copied into the object folder before the compile; the name is
+    part of the cache key."""
     flags = tuple(flags)
     setup_verilator()
     cxx = compiler()
