@@ -26,7 +26,7 @@ from efgcn.sim.build import RTL_SV, SimError, cache_root, hw_sources, setup_veri
 
 # cocotb_tools builds with --public-flat-rw (every signal VPI-writable), which makes this
 # design ~4x slower to simulate (390 k vs 90 k idle cycles/s on tiny-32); a stream that only
-# touches top-level ports undoes it. efgcn_tb.top_build builds the cocotb top tests with these.
+# touches top-level ports undoes it. Every cocotb test builds with these (efgcn_tb.runner).
 PORTS_ONLY_FLAGS = ("--no-public-flat-rw", "--public-depth", "1", "-O3")
 COCOTB_FLAGS = (*PORTS_ONLY_FLAGS, "--assert", "-Wno-fatal")
 CLK_NS = 5

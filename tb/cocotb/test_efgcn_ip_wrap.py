@@ -244,8 +244,6 @@ def core_args(config: str = "tiny-32", seed: int = 1) -> dict:
     return {"sources": [*srcs, ROOT / "rtl" / "sv" / "efgcn_axil_regs.sv",
                         ROOT / "rtl" / "wrap" / "efgcn_ip_wrap.v"],
             "toplevel": "efgcn_ip_wrap", "config": config, "build_dir": bdir,
-            # ports only (the test touches nothing inside): faster to build and to run
-            "build_args": ["--no-public-flat-rw", "--public-depth", "1"],
             "extra_env": {"EFGCN_PARAMS_SEED": str(seed)}}
 
 

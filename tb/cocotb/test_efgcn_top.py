@@ -536,7 +536,6 @@ def sim_args(config: str | None = None) -> dict:
     config = config or "tiny-32"
     a = top_args(config)
     a.pop("build_dir")
-    a.pop("build_args")                     # make sim: the default build, for either simulator
     # efgcn_tb.cli lets runner.run() pick the build dir: put the weight files there
     for sim in ("verilator", "icarus"):
         for waves in (False, True):

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 from efgcn.hw import rtl_files
-from efgcn.sim.cocotb_path import PORTS_ONLY_FLAGS
 from efgcn_tb.channels import gen_dir, gen_sources
 from efgcn_tb.runner import SIM_BUILD, TB_DIR, run
 
@@ -36,11 +35,9 @@ def build_dir(config: str, sim: str, seed: int = 1, tag: str | None = "",
     return d
 
 
-# Verilator: the top's tests only touch top-level ports, so they build with ports visible
-# only (efgcn.sim.cocotb_path.PORTS_ONLY_FLAGS: ~4x faster than cocotb_tools' default).
-# PROBES adds read access to the few internal signals the benchmark watches (a .vlt file:
-# u_sync_conv busy_o).
-FAST_ARGS = list(PORTS_ONLY_FLAGS)
+# Verilator builds see only the top's ports (efgcn_tb.runner.BUILD_ARGS: ~4x faster than
+# cocotb_tools' default). probes adds read access to the few internal signals the benchmark
+# watches (a .vlt file: u_sync_conv busy_o).
 PROBE_VLT = TB_DIR / "hdl" / "efgcn_top_probes.vlt"
 
 
@@ -51,7 +48,6 @@ def top_args(config: str, sim: str = "verilator", seed: int = 1, env: dict | Non
         srcs = [PROBE_VLT, *srcs]
     bdir = build_dir(config, sim, seed, "probes" if probes else "")
     return {"sources": srcs, "toplevel": "efgcn_top", "config": config, "build_dir": bdir,
-            "build_args": FAST_ARGS if sim == "verilator" else [],
             "extra_env": {"EFGCN_PARAMS_SEED": str(seed), **(env or {})}}
 
 
