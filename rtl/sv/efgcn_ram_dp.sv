@@ -11,11 +11,15 @@
 //   An enable low holds the read register (a stalled pipeline keeps its data).
 //
 // STYLE picks the ram_style attribute: "block" (BRAM), "ultra" (UltraRAM) or "distributed"
-// (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Both
-// ports read through their own output register (read latency 1): the BRAM/URAM output latch,
-// or fabric flip-flops for LUT RAM. Contents are not reset and have no initial value
-// (UltraRAM has none): users clear the memory explicitly. A read of port B of the address
-// port A writes in the same cycle returns the old word (read-first).
+// (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Block and
+// ultra read through their own output register (read latency 1, the RAM's output latch).
+// Distributed reads are asynchronous, as LUT RAM reads are: a_rdata_o = mem[a_addr_i] and
+// b_rdata_o = mem[b_addr_i] in the same cycle, whatever the enables (a_en_i gates the write
+// only); the user registers what it keeps, after its own muxes (feature_mem: one register
+// per output instead of one per block). Contents are not reset and have no initial value
+// (UltraRAM has none): users clear the memory explicitly. A registered read of port B of the
+// address port A writes in the same cycle returns the old word (read-first); so does a
+// register that samples a distributed read at that edge.
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -67,7 +71,13 @@ module efgcn_ram_dp #(
     `EFGCN_RAM_DP_PORTS
   end else if (STYLE == "distributed") begin : g_dist
     (* ram_style = "distributed" *) logic [WIDTH-1:0] mem [DEPTH];
-    `EFGCN_RAM_DP_PORTS
+    always_ff @(posedge clk_i) begin
+      if (a_en_i && a_we_i) mem[a_addr_i] <= a_wdata_i;
+    end
+    assign a_rdata_o = mem[a_addr_i];
+    assign b_rdata_o = mem[b_addr_i];
+    logic unused_b_en;
+    assign unused_b_en = b_en_i;
   end else begin : g_block
     (* ram_style = "block" *) logic [WIDTH-1:0] mem [DEPTH];
     `EFGCN_RAM_DP_PORTS

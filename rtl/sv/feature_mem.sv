@@ -226,33 +226,57 @@ module feature_mem #(
     );
   end
 
-  // Role selects registered with the reads, so the data mux matches the read's cycle.
-  logic [1:0] p_sel_q, cur_sel_q, prev_sel_q;
-  logic       prev_zero_q;
+  // Roles at the read: open channel (early) cur = W, prev = C; closed cur = C, prev = P.
+  logic [1:0] cur_sel, prev_sel;
+  logic       p_take, prev_zero_q;
+  assign cur_sel  = early ? ptr_q : c_ptr;
+  assign prev_sel = early ? c_ptr : p_ptr;
+  assign p_take   = p_rd_i && !p_we_i;
 
   always_ff @(posedge clk_i) begin
-    if (p_rd_i && !p_we_i) p_sel_q <= ptr_q;
-    if (c_rd_i && early) begin         // open channel: cur = W, prev = C
-      cur_sel_q   <= ptr_q;
-      prev_sel_q  <= c_ptr;
-      prev_zero_q <= p_open_first_i;
-    end else if (c_rd_i) begin        // closed channel: cur = C, prev = P
-      cur_sel_q   <= c_ptr;
-      prev_sel_q  <= p_ptr;
-      prev_zero_q <= first_q;
-    end
+    if (c_rd_i) prev_zero_q <= early ? p_open_first_i : first_q;
   end
 
-  always_comb begin
-    p_rdata_o = a_rdata[0];
-    c_cur_o   = b_rdata[0];
-    c_prev_o  = b_rdata[0];
-    for (int i = 1; i < 3; i++) begin
-      if (p_sel_q == 2'(i))    p_rdata_o = a_rdata[i];
-      if (cur_sel_q == 2'(i))  c_cur_o   = b_rdata[i];
-      if (prev_sel_q == 2'(i)) c_prev_o  = b_rdata[i];
+  // STYLE is untyped (Icarus 11 has no `parameter string`): zero-extended against the longer
+  // literal, which keeps the comparison exact
+  /* verilator lint_off WIDTHEXPAND */
+  if (STYLE == "distributed") begin : g_out_reg
+    // asynchronous block reads: mux by the roles now, then one register per output
+    // (3 x WIDTH flip-flops, where per-block read registers would take 6 x WIDTH)
+    logic [WIDTH-1:0] p_q, cur_q, prev_q;
+    always_ff @(posedge clk_i) begin
+      if (p_take && !init_q) p_q <= a_rdata[ptr_q];
+      if (c_rd_i) begin
+        cur_q  <= b_rdata[cur_sel];
+        prev_q <= b_rdata[prev_sel];
+      end
     end
-    if (prev_zero_q) c_prev_o = '0;
+    assign p_rdata_o = p_q;
+    assign c_cur_o   = cur_q;
+    assign c_prev_o  = prev_zero_q ? '0 : prev_q;
+  end else begin : g_out_mux
+    /* verilator lint_on WIDTHEXPAND */
+    // registered block reads: the role selects are registered with the reads, so the data
+    // mux matches the read's cycle
+    logic [1:0] p_sel_q, cur_sel_q, prev_sel_q;
+    always_ff @(posedge clk_i) begin
+      if (p_take) p_sel_q <= ptr_q;
+      if (c_rd_i) begin
+        cur_sel_q  <= cur_sel;
+        prev_sel_q <= prev_sel;
+      end
+    end
+    always_comb begin
+      p_rdata_o = a_rdata[0];
+      c_cur_o   = b_rdata[0];
+      c_prev_o  = b_rdata[0];
+      for (int i = 1; i < 3; i++) begin
+        if (p_sel_q == 2'(i))    p_rdata_o = a_rdata[i];
+        if (cur_sel_q == 2'(i))  c_cur_o   = b_rdata[i];
+        if (prev_sel_q == 2'(i)) c_prev_o  = b_rdata[i];
+      end
+      if (prev_zero_q) c_prev_o = '0;
+    end
   end
 
 endmodule

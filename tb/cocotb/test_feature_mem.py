@@ -453,9 +453,15 @@ async def fm_style(dut):
     want = tb.fm["style"]
     for i in range(3):
         ram = dut.g_blk[i].u_ram
-        has = {s: _has(ram, f"g_{s}") for s in ("block", "ultra")}
-        assert has == {"block": want == "block", "ultra": want == "ultra"}, \
+        has = {s: _has(ram, f"g_{b}") for s, b in BRANCH.items()}
+        assert has == {s: s == want for s in BRANCH}, \
             f"block {i}: elaborated {has}, config says {want}"
+    # distributed blocks read asynchronously: feature_mem registers after its muxes
+    assert _has(dut, "g_out_reg") == (want == "distributed"), \
+        f"output registers: g_out_reg elaborated {_has(dut, 'g_out_reg')}, style {want}"
+
+
+BRANCH = {"block": "block", "ultra": "ultra", "distributed": "dist"}  # style: generate name
 
 
 def _has(h, name: str) -> bool:
