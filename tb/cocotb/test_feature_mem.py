@@ -446,6 +446,35 @@ async def fm_early(dut, polite):
 
 
 @cocotb.test
+async def fm_read_after_close(dut):
+    """A producer read in the first cycle after the close handshake reads the new block W
+    (cleared: zero), not the channel just closed: the read's block follows the pointer at
+    once (the other tests always leave a cycle between the close and the next access)."""
+    tb = FmTB(dut)
+    await tb.start()
+    tb.bound(tb.channel_cycles({}) + 3 * tb.depth + 20, "one word, a close, one read, a sweep")
+    words = tb.words("full", 0, 0)
+    a, w = next(iter(words.items()))
+    assert w != 0
+    await tb.produce({a: w}, rmw=False)
+    d = tb.dut
+    await wait_value(d.close_ready_o, 1)
+    await FallingEdge(tb.clk)
+    d.close_valid_i.value, d.close_first_i.value = 1, 1
+    await ReadOnly()
+    assert int(d.close_ready_o.value) == 1
+    await FallingEdge(tb.clk)               # the handshake edge has passed: p advanced
+    d.close_valid_i.value = d.close_first_i.value = 0
+    d.p_addr_i.value, d.p_rd_i.value, d.p_we_i.value = a, 1, 0
+    await FallingEdge(tb.clk)
+    d.p_rd_i.value = 0
+    got = int(d.p_rdata_o.value)
+    assert got == 0, f"read of word {a} right after the close: {got:#x}, new block W holds 0"
+    await tb.consume({a: w}, None)          # the closed channel still holds the word, in C
+    tb.sb.finish()
+
+
+@cocotb.test
 async def fm_style(dut):
     """The block RAMs elaborated with the style efgcn.config.feature_mem() chose."""
     tb = FmTB(dut)
