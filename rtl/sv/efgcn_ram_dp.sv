@@ -4,11 +4,17 @@
 //
 // Inferred dual-port RAM, vendor neutral: port A read or write (one address), port B read.
 //
-//   port A: a_en_i && a_we_i  -> mem[a_addr_i] <= a_wdata_i (a_rdata_o keeps its value:
-//                                "no change" on write)
+//   port A: a_en_i && a_we_i  -> mem[a_addr_i] <= a_wdata_i
+//                                block: a_rdata_o <= the old mem[a_addr_i] (read-first)
+//                                ultra: a_rdata_o keeps its value (no change)
 //           a_en_i && !a_we_i -> a_rdata_o <= mem[a_addr_i]  (data one cycle later)
 //   port B: b_en_i            -> b_rdata_o <= mem[b_addr_i]  (data one cycle later)
 //   An enable low holds the read register (a stalled pipeline keeps its data).
+// Port A's write mode is the one each primitive has natively: BRAM's READ_FIRST, UltraRAM's
+// no change (a URAM port reads or writes). yosys builds the other one in soft logic: no
+// change on a BRAM costs WIDTH + 1 flip-flops and WIDTH LUTs (a hold register and its mux),
+// read-first on a URAM a second URAM. Users read port A's data only in the cycle after a
+// read (feature_mem's producers), so the two modes are interchangeable for them.
 //
 // STYLE picks the ram_style attribute: "block" (BRAM), "ultra" (UltraRAM) or "distributed"
 // (LUT RAM, for shallow memories), the styles efgcn.config.feature_mem() chooses. Block and
@@ -53,22 +59,22 @@ module efgcn_ram_dp #(
   end
 
   // One array per style, so the attribute is a literal (tools differ on parameter values in
-  // attributes); exactly one branch is elaborated. The ports are the same in each (a macro,
-  // local to this file).
-`define EFGCN_RAM_DP_PORTS \
-    always_ff @(posedge clk_i) begin \
-      if (a_en_i) begin \
-        if (a_we_i) mem[a_addr_i] <= a_wdata_i; \
-        else        a_rdata_o     <= mem[a_addr_i]; \
-      end \
-    end \
+  // attributes); exactly one branch is elaborated. Port B is the same in block and ultra (a
+  // macro, local to this file).
+`define EFGCN_RAM_DP_PORT_B \
     always_ff @(posedge clk_i) begin \
       if (b_en_i) b_rdata_o <= mem[b_addr_i]; \
     end
 
   if (STYLE == "ultra") begin : g_ultra
     (* ram_style = "ultra" *) logic [WIDTH-1:0] mem [DEPTH];
-    `EFGCN_RAM_DP_PORTS
+    always_ff @(posedge clk_i) begin
+      if (a_en_i) begin
+        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
+        else        a_rdata_o     <= mem[a_addr_i];
+      end
+    end
+    `EFGCN_RAM_DP_PORT_B
   end else if (STYLE == "distributed") begin : g_dist
     (* ram_style = "distributed" *) logic [WIDTH-1:0] mem [DEPTH];
     always_ff @(posedge clk_i) begin
@@ -80,10 +86,16 @@ module efgcn_ram_dp #(
     assign unused_b_en = b_en_i;
   end else begin : g_block
     (* ram_style = "block" *) logic [WIDTH-1:0] mem [DEPTH];
-    `EFGCN_RAM_DP_PORTS
+    always_ff @(posedge clk_i) begin
+      if (a_en_i) begin
+        if (a_we_i) mem[a_addr_i] <= a_wdata_i;
+        a_rdata_o <= mem[a_addr_i];
+      end
+    end
+    `EFGCN_RAM_DP_PORT_B
   end
   /* verilator lint_on WIDTHEXPAND */
-`undef EFGCN_RAM_DP_PORTS
+`undef EFGCN_RAM_DP_PORT_B
 
 endmodule
 

@@ -39,8 +39,9 @@
 //     subtract its zero point from these zero codes: golden sync_conv(prev=None).)
 //
 // Consumer reads: c_rd_i with c_addr_i, data on c_cur_o/c_prev_o one cycle later, held
-// while c_rd_i is low. Producer reads: p_rd_i, data on p_rdata_o one cycle later; a cycle
-// does a read or a write (p_we_i wins).
+// while c_rd_i is low. Producer reads: p_rd_i, data on p_rdata_o one cycle later, in that
+// cycle only (a write may change it: block RAM is read-first); a cycle does a read or a
+// write (p_we_i wins).
 // Row overlap (OVERLAP = 1, efgcn_cfg_pkg::OVERLAP, config suffix -overlap; FM2..FM4): the
 // consumer may start channel n while the producer still writes it in W. The producer
 // reports p_open_i (it is building a channel in W, from its sweep start until its close
