@@ -170,7 +170,8 @@ def test_show_is_torch_free(evt_file, tmp_path):
 
 def test_plot_bench_from_committed_results(tmp_path, capsys):
     assert main(["plot", "bench", "--out", str(tmp_path)]) == 0
-    for name, size in (("latency.png", (1755, 754)), ("busy.png", (1430, 676))):
+    for name, size in (("latency.png", (1755, 754)), ("busy.png", (1430, 676)),
+                       ("resources.png", (1950, 806))):
         assert Image.open(tmp_path / name).size == size
     assert "latency.png" in capsys.readouterr().out
 
@@ -195,6 +196,21 @@ def test_committed_results_hold_the_readme_figures():
     rows = {(r["config"], r["layer"]): r for r in busy_rows(measured=doc)}
     assert rows[("l-128-100ms", "conv3")]["measured"] == rows[("l-128-100ms", "conv3")]["busy"]
     assert rows[("l-128-100ms", "conv2")]["measured"] is None
+
+
+def test_committed_estimate_holds_the_readme_figures(tmp_path):
+    """The committed yosys estimate as the resources plot reads it (README's whole-core row);
+    a flattened run (no per-instance numbers) is refused with the row it lacks."""
+    est = R.estimate()
+    assert est["config"] == "b-128-100ms"
+    assert [est["total"]["ours"][k] for k in R.RESOURCE_KINDS] == [35333, 17451, 136.5, 202]
+    assert est["ours"]["u_feature_mem5"]["ff"] == 1585 and len(est["ours"]) == 15
+    doc = json.loads((R.RESULTS_DIR / R.RESOURCES).read_text())
+    doc["top_join"]["u_sync_conv5"] = None
+    bad = tmp_path / "flat.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(R.ResultsError, match="u_sync_conv5 has no resources"):
+        R.estimate(bad)
 
 
 def test_results_update_merges_and_load_names_the_field(tmp_path):

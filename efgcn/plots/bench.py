@@ -11,6 +11,8 @@
   busy = 9·dim/m·SIZE² + 9 cycles from `Config.sweep_cycles` (the exact count the RTL tests
   assert and bench_top measured), ΔT = `Config.delta_t_cycles`; RTL-measured busy cycles from
   bench_top.json are marked where the file holds them.
+* resources.png: yosys's estimate of efgcn_top (b-128-100ms, kept hierarchy: LUT, FF,
+  BRAM36, DSP per instance) next to the paper's supplementary table, whole core in the titles.
 """
 from __future__ import annotations
 
@@ -186,14 +188,59 @@ def plot_busy(top: dict | None, out, configs=PRESETS, dpi: int = 130) -> Path:
     return Path(out)
 
 
+RESOURCE_TITLES = {"lut": "LUT", "ff": "FF", "bram36": "BRAM36", "dsp": "DSP"}
+
+
+def _count(v: float) -> str:
+    """A resource count as the README writes it: 35,333; 13.5."""
+    return f"{v:,.0f}" if float(v).is_integer() else f"{v:,.1f}"
+
+
+def plot_resources(est: dict, out, dpi: int = 130) -> Path:
+    plt = pyplot("efgcn plot bench")
+    rows = list(est["paper"])
+    fig, axes = plt.subplots(1, len(R.RESOURCE_KINDS), figsize=(15, 6.2), sharey=True,
+                             layout="constrained")
+    y = range(len(rows))
+    h = 0.38
+    for ax, k in zip(axes, R.RESOURCE_KINDS):
+        ours = [est["ours"][r][k] or 0 for r in rows]
+        paper = [est["paper"][r][k] or 0 for r in rows]
+        ax.barh([i - h / 2 for i in y], ours, h, color="#4c72b0", label="ours (yosys)")
+        ax.barh([i + h / 2 for i in y], paper, h, color="0.65", label="paper (Vivado)")
+        top = max(ours + paper) or 1
+        for i, (a, b) in enumerate(zip(ours, paper)):
+            ax.text(a + top * 0.01, i - h / 2, _count(a), va="center", fontsize=6.5)
+            ax.text(b + top * 0.01, i + h / 2, _count(b), va="center", fontsize=6.5,
+                    color="0.35")
+        ax.set_xlim(0, top * 1.22)
+        t_ours, t_paper = est["total"]["ours"][k], est["total"]["paper"][k]
+        ax.set_title(f"{RESOURCE_TITLES[k]}\nwhole core: ours {_count(t_ours)}, "
+                     f"paper {_count(t_paper)}", fontsize=9)
+        ax.grid(axis="x", alpha=0.25)
+    axes[0].set_yticks(list(y), [r.removeprefix("u_") for r in rows], fontsize=8)
+    axes[0].invert_yaxis()
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"Resources per instance, {est['config']}: yosys synth_xilinx -family xcup "
+                 "(random parameters, kept hierarchy) vs the paper's supplementary table "
+                 "(Vivado, ZCU104)\nyosys is not Vivado: it maps multipliers, carries and "
+                 "memory modes differently; compare orders of magnitude", fontsize=10)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return Path(out)
+
+
 def plot_all(results_dir=R.RESULTS_DIR, out_dir="docs/img") -> list[Path]:
-    """latency.png and busy.png in out_dir from the results files in results_dir."""
+    """latency.png, busy.png and resources.png in out_dir from the results files in
+    results_dir."""
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     top = R.load(results_dir / R.TOP, "bench_top")
     lat = R.load(results_dir / R.LATENCY, "bench_latency")
     paper = R.paper_latency_ms(results_dir / R.PAPER)
     out_dir.mkdir(parents=True, exist_ok=True)
+    est = R.estimate(results_dir / R.RESOURCES)
     return [plot_latency(top, lat, paper, out_dir / "latency.png"),
-            plot_busy(top, out_dir / "busy.png")]
+            plot_busy(top, out_dir / "busy.png"),
+            plot_resources(est, out_dir / "resources.png")]
 
 

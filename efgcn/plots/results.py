@@ -27,6 +27,7 @@ from efgcn.fileio import atomic_write
 FORMAT, VERSION = "efgcn-bench-results", 1
 RESULTS_DIR = Path("docs/results")
 TOP, LATENCY, PAPER = "bench_top.json", "bench_latency.json", "paper_latency.json"
+RESOURCES = "resources-b-128-100ms.json"      # `efgcn estimate` output, kept as written
 _ROW_FIELDS = {"bench_top": ("config", "cycles_per_event"),
                "bench_latency": ("config", "schedule", "case", "latency_ms")}
 
@@ -84,6 +85,37 @@ def paper_latency_ms(path=None) -> dict[str, float | tuple[float, float]]:
         else:
             raise ResultsError(f"{path}: latency_ms.{k} must be ms or [low, high], got {v!r}")
     return out
+
+
+RESOURCE_KINDS = ("lut", "ff", "bram36", "dsp")
+
+
+def estimate(path=None) -> dict:
+    """An `efgcn estimate --modules efgcn_top` JSON (efgcn.hw.estimate), checked for what the
+    resources plot reads: {"config", "ours": {paper row: {kind: n}}, "paper": {row: ...},
+    "total": {"ours": ..., "paper": ...}} with the paper's rows in their order."""
+    path = Path(path) if path is not None else RESULTS_DIR / RESOURCES
+    doc = _read_json(path)
+    try:
+        join = doc["top_join"]
+        rows = doc["paper"]["per_module"]["rows"]
+        total = {"ours": doc["modules"]["efgcn_top"]["resources"],
+                 "paper": doc["paper"]["total"]}
+    except (KeyError, TypeError) as exc:
+        raise ResultsError(f"{path}: no field {exc} (an `efgcn estimate --modules efgcn_top` "
+                           "result with the kept hierarchy?)") from None
+    ours = {}
+    for row in rows:
+        r = (join.get(row) or {}).get("resources")
+        if not isinstance(r, dict):
+            raise ResultsError(f"{path}: top_join.{row} has no resources (the kept-hierarchy "
+                               "run failed and yosys flattened the design)")
+        ours[row] = r
+    for who, t in total.items():
+        for k in RESOURCE_KINDS:
+            if not isinstance(t.get(k), (int, float)):
+                raise ResultsError(f"{path}: the {who} total has no number '{k}'")
+    return {"config": doc.get("config"), "ours": ours, "paper": rows, "total": total}
 
 
 _KEYS = {"bench_top": ("config", "sim"), "bench_latency": ("config", "schedule", "case")}
