@@ -237,8 +237,8 @@ def plot_all(results_dir=R.RESULTS_DIR, out_dir="docs/img") -> list[Path]:
     top = R.load(results_dir / R.TOP, "bench_top")
     lat = R.load(results_dir / R.LATENCY, "bench_latency")
     paper = R.paper_latency_ms(results_dir / R.PAPER)
-    out_dir.mkdir(parents=True, exist_ok=True)
     est = R.estimate(results_dir / R.RESOURCES)
+    out_dir.mkdir(parents=True, exist_ok=True)
     return [plot_latency(top, lat, paper, out_dir / "latency.png"),
             plot_busy(top, out_dir / "busy.png"),
             plot_resources(est, out_dir / "resources.png")]

@@ -59,13 +59,7 @@ module efgcn_ram_dp #(
   end
 
   // One array per style, so the attribute is a literal (tools differ on parameter values in
-  // attributes); exactly one branch is elaborated. Port B is the same in block and ultra (a
-  // macro, local to this file).
-`define EFGCN_RAM_DP_PORT_B \
-    always_ff @(posedge clk_i) begin \
-      if (b_en_i) b_rdata_o <= mem[b_addr_i]; \
-    end
-
+  // attributes); exactly one branch is elaborated.
   if (STYLE == "ultra") begin : g_ultra
     (* ram_style = "ultra" *) logic [WIDTH-1:0] mem [DEPTH];
     always_ff @(posedge clk_i) begin
@@ -74,7 +68,9 @@ module efgcn_ram_dp #(
         else        a_rdata_o     <= mem[a_addr_i];
       end
     end
-    `EFGCN_RAM_DP_PORT_B
+    always_ff @(posedge clk_i) begin
+      if (b_en_i) b_rdata_o <= mem[b_addr_i];
+    end
   end else if (STYLE == "distributed") begin : g_dist
     (* ram_style = "distributed" *) logic [WIDTH-1:0] mem [DEPTH];
     always_ff @(posedge clk_i) begin
@@ -92,10 +88,11 @@ module efgcn_ram_dp #(
         a_rdata_o <= mem[a_addr_i];
       end
     end
-    `EFGCN_RAM_DP_PORT_B
+    always_ff @(posedge clk_i) begin
+      if (b_en_i) b_rdata_o <= mem[b_addr_i];
+    end
   end
   /* verilator lint_on WIDTHEXPAND */
-`undef EFGCN_RAM_DP_PORT_B
 
 endmodule
 

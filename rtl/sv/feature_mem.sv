@@ -246,7 +246,7 @@ module feature_mem #(
     // (3 x WIDTH flip-flops, where per-block read registers would take 6 x WIDTH)
     logic [WIDTH-1:0] p_q, cur_q, prev_q;
     always_ff @(posedge clk_i) begin
-      if (p_take && !init_q) p_q <= a_rdata[ptr_q];
+      if (p_take) p_q <= a_rdata[ptr_q];
       if (c_rd_i) begin
         cur_q  <= b_rdata[cur_sel];
         prev_q <= b_rdata[prev_sel];

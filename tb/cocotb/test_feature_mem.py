@@ -457,21 +457,22 @@ async def fm_read_after_close(dut):
     a, w = next(iter(words.items()))
     assert w != 0
     await tb.produce({a: w}, rmw=False)
-    d = tb.dut
-    await wait_value(d.close_ready_o, 1)
-    await FallingEdge(tb.clk)
-    d.close_valid_i.value, d.close_first_i.value = 1, 1
-    await ReadOnly()
-    assert int(d.close_ready_o.value) == 1
-    await FallingEdge(tb.clk)               # the handshake edge has passed: p advanced
-    d.close_valid_i.value = d.close_first_i.value = 0
-    d.p_addr_i.value, d.p_rd_i.value, d.p_we_i.value = a, 1, 0
-    await FallingEdge(tb.clk)
-    d.p_rd_i.value = 0
-    got = int(d.p_rdata_o.value)
+    got = await _p_read(tb, a)              # leaves w in the closing block's read register
+    assert got == w, f"read of word {a} before the close: {got:#x}, written {w:#x}"
+    assert await tb.close(True) == 0        # returns on the edge after the handshake
+    got = await _p_read(tb, a)
     assert got == 0, f"read of word {a} right after the close: {got:#x}, new block W holds 0"
     await tb.consume({a: w}, None)          # the closed channel still holds the word, in C
     tb.sb.finish()
+
+
+async def _p_read(tb: FmTB, addr: int) -> int:
+    """One producer read issued at once (the caller is on a falling edge): its data."""
+    d = tb.dut
+    d.p_addr_i.value, d.p_rd_i.value, d.p_we_i.value = addr, 1, 0
+    await FallingEdge(tb.clk)
+    d.p_rd_i.value = 0
+    return int(d.p_rdata_o.value)
 
 
 @cocotb.test
