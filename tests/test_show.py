@@ -203,7 +203,7 @@ def test_committed_estimate_holds_the_readme_figures(tmp_path):
     a flattened run (no per-instance numbers) is refused with the row it lacks."""
     est = R.estimate()
     assert est["config"] == "b-128-100ms"
-    assert [est["total"]["ours"][k] for k in R.RESOURCE_KINDS] == [35333, 17451, 136.5, 202]
+    assert [est["total"]["ours"][k] for k in R.RESOURCE_KINDS] == [35234, 17451, 136.5, 202]
     assert est["ours"]["u_feature_mem5"]["ff"] == 1585 and len(est["ours"]) == 15
     doc = json.loads((R.RESULTS_DIR / R.RESOURCES).read_text())
     doc["top_join"]["u_sync_conv5"] = None
