@@ -35,6 +35,14 @@ VARIANT_DIMS = {
 SYNC_LAYERS = (2, 3, 4, 5)
 
 
+def neuron_pairs(skip_level: int, dim: int, m: int) -> bool:
+    """u_sync_conv PAIR: with -sparse (SKIP 2) and an even number of output groups dim/m, an
+    offset that carries only one of its two messages computes two output groups of it in one
+    cycle (the packed multiplier's two products: two weights, one input) instead of one
+    group of both messages (rtl/sv/u_sync_conv.sv)."""
+    return skip_level == 2 and (dim // m) % 2 == 0
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     """A hardware configuration. Only the fields are set by hand; the properties are derived."""
@@ -257,6 +265,10 @@ class Config:
         """u_sync_conv SKIP (efgcn_cfg_pkg::SKIP_EMPTY): 0 dense sweeps (paper), 1 absent
         vertices cost 1 cycle (-skip), 2 and absent neighbour offsets are not swept (-sparse)."""
         return 2 if self.skip_offsets else int(self.skip_empty)
+
+    def pairs_neurons(self, layer: int) -> bool:
+        """u_sync_conv PAIR for conv `layer` (`neuron_pairs`)."""
+        return neuron_pairs(self.skip_level, self.dim(layer), self.m(layer))
 
     # ---- numerics ----------------------------------------------------------------------
     def acc_bits(self, layer: int) -> int:

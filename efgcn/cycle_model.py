@@ -11,7 +11,8 @@ busy cycles the RTL tests assert exactly (tb/cocotb/test_u_sync_conv.py, test_ef
 * a channel with vertices, ``-skip``: #absent + 9·dim/m·#present + 9;
 * a channel with vertices, ``-sparse``: #absent + dim/m·Σ(1 + needed offsets) + 9 over the
   present vertices (`sweep_items`; an offset is needed when its adjacency bit of either
-  channel is set). This needs each channel's adjacency, so only `grid_timing` (a finished
+  channel is set), or with PAIR (an even dim/m) #absent + dim/(2m)·Σ(needed + those with
+  both messages) + 9. This needs each channel's adjacency, so only `grid_timing` (a finished
   record) models it; the streaming observer raises ValueError;
 * an empty channel: EMPTY_CHANNEL_CYCLES (the sweep is skipped, rtl/sv/u_sync_conv.sv).
 
@@ -29,6 +30,7 @@ observer=model)`), in O(1) memory; `grid_timing` replays a finished `pipeline.ru
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,19 +54,31 @@ class GridTiming:
         return self.done_cycle - self.close_cycle
 
 
-def sweep_items(adj) -> int:
-    """-sparse: sweep items per output group of a channel, Σ over present vertices of 1 (the
-    centre) + the offsets k != 4 whose adjacency bit k (this channel) or 9 + k (the previous
-    one) is set."""
+class SweepItems(NamedTuple):
+    """-sparse sweep items per output group of a channel (`sweep_items`)."""
+    single: int             # Σ over present vertices of the needed offsets (PAIR = 0)
+    paired: int             # the same + the offsets that carry both messages (PAIR = 1, per
+                            # pair of output groups)
+
+
+def sweep_items(adj) -> SweepItems:
+    """-sparse: the sweep items of a channel. An offset k is needed when adjacency bit k (this
+    channel) or 9 + k (the previous one) is set; the centre (k = 4, the self loop) always is,
+    for a present vertex. Without PAIR one item per needed offset and output group; with PAIR
+    (`efgcn.config.neuron_pairs`) per pair of output groups two items for an offset with both
+    messages and one for an offset with one."""
     a = np.asarray(adj, dtype=np.int64)
-    both = (a | (a >> 9)) & 0x1EF                  # bits 0..8 without the centre (bit 4)
-    offs = np.zeros(a.shape, np.int64)
+    present = (a & (1 << ADJ_SELF_BIT)) != 0
+    cur = (a | (1 << ADJ_SELF_BIT)) & 0x1FF
+    prev = (a >> 9) & 0x1FF
+    either, both = np.zeros(a.shape, np.int64), np.zeros(a.shape, np.int64)
     for k in range(9):
-        offs += (both >> k) & 1
-    return int(np.where(a & (1 << ADJ_SELF_BIT), 1 + offs, 0).sum())
+        either += ((cur | prev) >> k) & 1
+        both += ((cur & prev) >> k) & 1
+    return SweepItems(int(either[present].sum()), int((either + both)[present].sum()))
 
 
-def channel_busy(cfg: Config, layer: int, present: int, items: int | None = None) -> int:
+def channel_busy(cfg: Config, layer: int, present: int, items: SweepItems | None = None) -> int:
     """Busy cycles of sync conv `layer` (2..5) on one channel with `present` vertices
     (`items`: its `sweep_items`, needed for -sparse)."""
     if present == 0:
@@ -73,7 +87,9 @@ def channel_busy(cfg: Config, layer: int, present: int, items: int | None = None
     if cfg.skip_offsets:
         if items is None:
             raise ValueError(f"{cfg.name}: -sparse busy needs the channel's sweep items")
-        return (cfg.size(layer) ** 2 - present) + per_vertex // 9 * items + 9
+        groups = per_vertex // 9
+        swept = groups // 2 * items.paired if cfg.pairs_neurons(layer) else groups * items.single
+        return (cfg.size(layer) ** 2 - present) + swept + 9
     if cfg.skip_empty:
         return (cfg.size(layer) ** 2 - present) + per_vertex * present + 9
     return per_vertex * cfg.size(layer) ** 2 + 9
@@ -105,20 +121,20 @@ class LatencyModel:
     def _close_cycle(self, c: int) -> int:
         return (c - self.base + 1) * self.dt2
 
-    def _run(self, layer: int, ready: int, present: int, items: int | None) -> int:
+    def _run(self, layer: int, ready: int, present: int, items: SweepItems | None) -> int:
         self.free[layer] = max(ready, self.free[layer]) + channel_busy(self.cfg, layer, present,
                                                                         items)
         return self.free[layer]
 
     # conv3's input (conv2's records) and conv5's (conv4's) carry their producer's adjacency,
     # so one item count serves both convs of a pair
-    def pool1(self, seg: int, c: int, present: int, items: int | None = None) -> None:
+    def pool1(self, seg: int, c: int, present: int, items: SweepItems | None = None) -> None:
         if seg != self._seg:
             self._start(seg, c)
         done2 = self._run(2, self._close_cycle(c), present, items)
         self.fin3[c] = self._run(3, done2, present, items)
 
-    def pool2(self, seg: int, i: int, present: int, items: int | None = None) -> None:
+    def pool2(self, seg: int, i: int, present: int, items: SweepItems | None = None) -> None:
         ready = self.fin3.pop(2 * i + 1)
         self.fin3.pop(2 * i, None)
         done4 = self._run(4, ready, present, items)
@@ -135,9 +151,9 @@ class LatencyModel:
             self._start(seg, c)
         cpo = self.cfg.ticks_per_output // 4
         for j in range(c, c + cpo):
-            self.pool1(seg, j, 0, 0)
+            self.pool1(seg, j, 0)
             if j % 2:
-                self.pool2(seg, j // 2, 0, 0)
+                self.pool2(seg, j // 2, 0)
         first = self.timings.pop()
         self.timings.append(dataclasses.replace(first, count=periods))
         shift = (periods - 1) * cpo * self.dt2

@@ -57,6 +57,7 @@ def layer_tables(cfg: Config) -> list[str]:
             t("L_BITS", lambda l: cfg.bits[l - 1] if l else 0),
             t("L_ACC_W", lambda l: cfg.acc_bits(l) if l else 0),
             t("L_M", lambda l: cfg.m(l) if l in SYNC_LAYERS else 0),
+            t("L_PAIR", lambda l: int(l in SYNC_LAYERS and cfg.pairs_neurons(l)), 1),
             t("FM_DEPTH", lambda b: cfg.feature_mem(b)["depth"] if b else 0),
             t("FM_WIDTH", lambda b: cfg.feature_mem(b)["width"] if b else 0),
             t("FM_ULTRA", lambda b: int(b > 0 and styles[b] == "ultra"), 1)]

@@ -118,15 +118,22 @@ def test_streaming_observer_equals_the_record_replay():
 
 
 def test_sparse_busy_counts_the_needed_offsets():
-    """-sparse (u_sync_conv SKIP = 2): #absent + dim/m·Σ(1 + needed offsets) + 9. Vertex A has
-    bit 0 (dx = dy = -1, this channel), 17 (offset k = 8 of the previous channel) and 13 (the
-    previous channel's centre: no offset of its own): 1 + 2 items; vertex B only itself: 1."""
+    """-sparse (u_sync_conv SKIP = 2). Vertex A has bit 0 (dx = dy = -1, this channel), 17
+    (offset k = 8 of the previous channel) and 13 (the previous channel's centre: no offset of
+    its own): 1 + 2 needed offsets, the centre with both messages; vertex B only itself: 1.
+    Without PAIR #absent + dim/m·Σ(1 + needed offsets) + 9 = 4 items per group; with PAIR
+    (b-128 conv2: dim/m = 32, even) dim/(2m)·Σ(needed + both) + 9: A 2 + 1 + 1, B 1."""
     cfg = get_config("b-128-100ms-sparse")
     adj = np.zeros((32, 32), np.int64)
     adj[3, 5] = (1 << 4) | (1 << 0) | (1 << 17) | (1 << 13)
     adj[9, 9] = 1 << 4
-    assert cm.sweep_items(adj) == 4
-    assert cm.channel_busy(cfg, 2, 2, cm.sweep_items(adj)) == (1024 - 2) + 32 * 4 + 9
+    assert cm.sweep_items(adj) == (4, 5)
+    assert cfg.pairs_neurons(2)
+    assert cm.channel_busy(cfg, 2, 2, cm.sweep_items(adj)) == (1024 - 2) + 16 * 5 + 9
+    odd = get_config("tiny-32-sparse").replace(m_override=(8, 8, 8, 8))    # dim/m = 1
+    assert not odd.pairs_neurons(2)
+    assert cm.channel_busy(odd, 2, 2, cm.sweep_items(adj[3:11, 5:13])) \
+        == (64 - 2) + 1 * 4 + 9
     with pytest.raises(ValueError, match="sweep items"):
         cm.channel_busy(cfg, 2, 2)
     with pytest.raises(ValueError, match="grid_timing"):

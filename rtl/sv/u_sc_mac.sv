@@ -14,6 +14,8 @@
 // added in the partial sums. The packed operand {x - sign(x2), x2 sign-extended to 18 bits}
 // is a 9-bit decrement (WP486 forms it in the DSP pre-adder). PACK = 0: two multiplications
 // per term. Both are exact; the results are the same bit for bit.
+// The roles may swap (u_sync_conv PAIR): w_i one input, x_i / x2_i two neurons' weights;
+// the products are the same, and BIAS2 = 1 gives acc2_o its own bias b2_i.
 //
 // Two register stages, both enabled by en_i (the caller's pipeline enable):
 //   stage a: partial sums of groups of 4 products (20 bits each) and the bias, registered
@@ -32,7 +34,8 @@
 module u_sc_mac #(
   parameter int K     = 11,              // terms
   parameter int ACC_W = 33,              // signed accumulator width
-  parameter bit PACK  = 1'b1             // 1: one 9 x 27 multiplication per term (see above)
+  parameter bit PACK  = 1'b1,            // 1: one 9 x 27 multiplication per term (see above)
+  parameter bit BIAS2 = 1'b0             // 1: acc2_o adds b2_i (else b_i, b2_i unused)
 ) (
   input  wire logic                    clk_i,
   input  wire logic                    en_i,
@@ -40,6 +43,7 @@ module u_sc_mac #(
   input  wire logic [9*K-1:0]          x_i,    // x[j] at [9j +: 9]  (message A)
   input  wire logic [9*K-1:0]          x2_i,   // x2[j] at [9j +: 9] (message B)
   input  wire logic [31:0]             b_i,    // bias, two's complement
+  input  wire logic [31:0]             b2_i,   // BIAS2: acc2_o's bias
   output logic signed [ACC_W-1:0]      acc_o,
   output logic signed [ACC_W-1:0]      acc2_o
 );
@@ -110,11 +114,22 @@ module u_sc_mac #(
     if (en_i) bias_q <= b_i;
   end
 
+  logic [31:0] bias2_q;
+  if (BIAS2) begin : g_bias2
+    always_ff @(posedge clk_i) begin
+      if (en_i) bias2_q <= b2_i;
+    end
+  end else begin : g_bias1
+    assign bias2_q = bias_q;
+    logic unused_b2;
+    assign unused_b2 = ^b2_i;
+  end
+
   // stage b
   always_ff @(posedge clk_i) begin
     if (en_i) begin
       acc_o  <= total(bias_q, part_q);
-      acc2_o <= total(bias_q, part2_q);
+      acc2_o <= total(bias2_q, part2_q);
     end
   end
 

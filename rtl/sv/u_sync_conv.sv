@@ -54,6 +54,19 @@
 // vertex with all 8 neighbours present costs 9*DIM/M, as before, so the dense worst case and
 // the real-time budget are unchanged. (Timing: memory read data -> priority encoder ->
 // read address in one cycle.)
+// PAIR = 1 (SKIP = 2 and DIM/M even; efgcn.config.neuron_pairs): the groups go in pairs
+// h = (2h, 2h+1) and an offset that carries only one of its two messages costs one item for
+// both groups: the packed multiplier takes the message's input as its single operand and
+// the two groups' weights as its packed pair (w_2h * x and w_2h+1 * x instead of w * xA and
+// w * xB; the same 9 x 27 product, exact likewise), each with its group's bias. An offset
+// with both messages costs two items, (h, s = 0) for group 2h and (h, s = 1) for 2h+1, as
+// without PAIR. Per pair of groups: the centre, then each needed offset, one or two items;
+// whether an offset has both is decided from the adjacency word in the cycle after its
+// s = 0 item is issued (for the first centre, the cycle its word arrives), so no cycle is
+// lost. Both ROM words of the pair are read per item (a two-port ROM). busy_o per channel is
+// exactly #absent + DIM/(2M) * sum over present vertices of (#needed offsets, the centre
+// included, + #those with both messages) + 9; a vertex with every message present costs
+// 9*DIM/M as before.
 //
 // Weights: $readmemh(WFILE) straight into the ROM (efgcn.hwgen.weight_rom_text): DIM/M words,
 // one per output group g, neuron g*M + i's line at [LW*i +: LW], LW = 9K + 32, K = IN_DIM + 3;
@@ -103,6 +116,8 @@ module u_sync_conv #(
   parameter              WFILE   = "conv2_w.mem",
   parameter int          SKIP    = 0,            // 1: absent vertices cost 1 cycle; 2: and
                                                  // absent offsets are not swept (see above)
+  parameter bit          PAIR    = 1'b0,         // SKIP = 2: one-message offsets in group
+                                                 // pairs (see above)
   parameter bit          OVERLAP = 1'b0,         // 1: issue only on complete input rows
   parameter bit          PACK    = 1'b1          // u_sc_mac: two products per 9 x 27 multiply
 ) (
@@ -144,11 +159,14 @@ module u_sync_conv #(
   localparam int K    = IN_DIM + 3;
   localparam int LW   = 9 * K + 32;              // one weight line
   localparam int NG   = DIM / M;                 // groups (cycles per offset per vertex)
-  localparam int GW   = (NG > 1) ? $clog2(NG) : 1;
+  localparam int NGI  = PAIR ? NG / 2 : NG;      // issued groups (PAIR: group pairs)
+  localparam int GW   = (NGI > 1) ? $clog2(NGI) : 1;
+  localparam int GWR  = (NG > 1) ? $clog2(NG) : 1;   // ROM address
   localparam int FW   = BITS * DIM;
   localparam int QW   = BITS * M;
+  localparam int FQ   = PAIR ? 2 * QW : QW;      // output bits finished per issued group
   localparam logic [LG-1:0] XMAX = LG'(G - 1);
-  localparam logic [GW-1:0] GMAX = GW'(NG - 1);
+  localparam logic [GW-1:0] GMAX = GW'(NGI - 1);
   localparam logic signed [8:0] POS1 = POS[17:9];
   localparam logic signed [8:0] DTC1 = DTC[17:9];
   localparam logic signed [9:0] ZPI  = 10'(ZP_IN);
@@ -170,6 +188,9 @@ module u_sync_conv #(
       $fatal(1, "u_sync_conv: SKIP must be 0, 1 or 2, got %0d (%m)", SKIP);
     if (POS[8:0] != 9'd0 || DTC[8:0] != 9'd0)
       $fatal(1, "u_sync_conv: the code of a zero difference must be 0 (%m)");
+    if (PAIR && (SKIP != 2 || NG % 2 != 0))
+      $fatal(1, "u_sync_conv: PAIR needs SKIP = 2 and an even DIM/M, got %0d, %0d (%m)",
+             SKIP, NG);
   end
 
   // ---- weights -------------------------------------------------------------------------------
@@ -197,6 +218,10 @@ module u_sync_conv #(
   logic [8:1]    need_c, need_ge, need_gt;
   logic [3:0]    e_first;
   logic          fe1;
+  // PAIR: s_q = the counters' offset e_q has had its s = 0 item; its s = 1 item follows iff
+  // that offset carries both messages (full_q); otherwise the search starts after it (es)
+  logic          s_q, si, full_q, full_i;
+  logic [3:0]    es;
 
   function automatic logic [8:1] need_of(input logic [17:0] adj);
     for (int e = 1; e <= 8; e++) begin
@@ -206,12 +231,21 @@ module u_sync_conv #(
     end
   endfunction
 
+  // offset e carries both messages (bit k and 9 + k; the centre: bits 4 and 13)
+  function automatic logic full_of(input logic [17:0] adj, input logic [3:0] e);
+    logic [4:0] k;
+    k = (e == 4'd0) ? 5'd4 : (e <= 4'd4) ? 5'(e) - 5'd1 : 5'(e);
+    return adj[k] && adj[k + 5'd9];
+  endfunction
+
   assign adjc   = (v_q[1] && fe1) ? rd_cur_i[17:0] : adj_q;
   assign need_c = need_of(adjc);
+  assign es     = e_q + 4'(s_q);
+  assign full_q = s_q && full_of(adjc, e_q);
 
   always_comb begin
     for (int e = 1; e <= 8; e++) begin
-      need_ge[e] = need_c[e] && (4'(e) >= e_q);
+      need_ge[e] = need_c[e] && (4'(e) >= es);
       need_gt[e] = need_c[e] && (4'(e) > ei);
     end
     e_first = 4'd8;                              // lowest set bit of need_ge (if any)
@@ -223,8 +257,11 @@ module u_sync_conv #(
     yi = y_q;
     gi = g_q;
     ei = e_q;
+    si = 1'b0;
     adv_v = skip_v;
-    if (SKIP_E && !skip_v && e_q != 4'd0) begin  // jump to the next needed offset
+    if (SKIP_E && !skip_v && full_q) begin
+      si = 1'b1;                                 // PAIR: the s = 1 item of offset e_q
+    end else if (SKIP_E && !skip_v && (e_q != 4'd0 || s_q)) begin  // next needed offset
       if (need_ge != '0) begin
         ei = e_first;
       end else if (g_q != GMAX) begin
@@ -241,9 +278,12 @@ module u_sync_conv #(
       ei = '0;
     end
   end
-  // the last item of its group: e = 8, or (SKIP = 2) no needed offset after it (a centre
-  // item is decided at stage 1, from its word)
-  assign le_i       = SKIP_E ? (ei != 4'd0 && need_gt == '0) : (ei == 4'd8);
+  // the last item of its group: e = 8, or (SKIP = 2) no needed offset after it (and with
+  // PAIR not the s = 0 item of an offset with both messages; a centre item is decided at
+  // stage 1, from its word)
+  assign full_i     = full_of(adjc, ei);
+  assign le_i       = SKIP_E ? (ei != 4'd0 && need_gt == '0 && (!PAIR || si || !full_i))
+                             : (ei == 4'd8);
   assign skip_end   = adv_v && (x_q == XMAX) && (y_q == XMAX);    // past the last vertex
 
   assign en         = !out_v_q || out_ready_i;
@@ -315,7 +355,9 @@ module u_sync_conv #(
       x_q <= xi;
       y_q <= yi;
       g_q <= gi;
-      if (ei != 4'd8) begin
+      if (PAIR && !si) begin
+        e_q <= ei;                             // its s = 1 item next if full_q (s_q below)
+      end else if (ei != 4'd8) begin
         e_q <= ei + 4'd1;
       end else begin
         e_q <= '0;
@@ -335,6 +377,18 @@ module u_sync_conv #(
     end
   end
 
+  if (PAIR) begin : g_sq
+    always_ff @(posedge clk_i) begin
+      if (state_q == S_IDLE)               s_q <= 1'b0;
+      else if (issue)                      s_q <= !si;
+      else if ((skip_v || SKIP_E) && en)   s_q <= si;
+    end
+  end else begin : g_sq0
+    assign s_q = 1'b0;
+    logic unused_pair;
+    assign unused_pair = ^{si, full_i};
+  end
+
   assign in_done_o     = (state_q == S_DRAIN) && pipe_empty;
   assign close_valid_o = (state_q == S_CLOSE);
   assign close_first_o = first_q;
@@ -345,7 +399,7 @@ module u_sync_conv #(
   // ---- stage 1: memory data -> gate bits and input terms ------------------------------------
   logic [3:0]    k1;
   logic [1:0]    kx1, ky1;
-  logic          oob1, le1, lg1;
+  logic          oob1, le1, lg1, s1;
   logic [GW-1:0] g1;
   logic [AW-1:0] a1;
 
@@ -363,6 +417,7 @@ module u_sync_conv #(
       oob1 <= oob0;
       fe1  <= (ei == 4'd0);
       le1  <= le_i;
+      s1   <= si;
       lg1  <= (gi == GMAX);
       g1   <= gi;
       a1   <= {yi, xi};
@@ -370,14 +425,16 @@ module u_sync_conv #(
   end
 
   logic [17:0]    adj1;
-  logic           va1, vb1, le1x;
+  logic           va1, vb1, le1x, half1;
   logic [9*K-1:0] ina1, inb1;
 
   assign adj1 = fe1 ? rd_cur_i[17:0] : adj_q;
   assign skip_v = SKIP_V && v_q[1] && fe1 && (g1 == '0) && !rd_cur_i[4];
-  assign le1x   = (SKIP_E && fe1) ? (need_of(adj1) == '0) : le1;
+  assign le1x   = (SKIP_E && fe1) ? (need_of(adj1) == '0 && (!PAIR || s1 || !adj1[13])) : le1;
   assign va1  = adj1[4] && adj1[5'(k1)];
   assign vb1  = adj1[4] && adj1[5'd9 + 5'(k1)];
+  // PAIR: an s = 0 item whose offset carries one message computes both groups of it
+  assign half1 = PAIR && !s1 && !(va1 && vb1);
 
   // feature terms code - ZP_IN, in [-255, 255]: 9 bits hold them (bit 9 is a sign copy)
   for (genvar f = 0; f < IN_DIM; f++) begin : g_in
@@ -409,21 +466,31 @@ module u_sync_conv #(
   // present message (va || vb): stage 6 ignores the results of the others (a, b = 0 below),
   // so an absent vertex or neighbour costs no arithmetic; the registers hold instead (clock
   // enables; in simulation Verilator skips the arithmetic in those cycles).
-  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p;     // stage s (2..6) at bit s-2 (below)
+  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p, s_p, h_p;  // stage s (2..6) at bit s-2 (below)
   logic dv1, dv2, dv3, dv4, dv5;                 // stage s holds an item with a message
   assign dv1 = v_q[1] && (va1 || vb1);
   assign dv2 = v_q[2] && (va_p[0] || vb_p[0]);
   assign dv3 = v_q[3] && (va_p[1] || vb_p[1]);
   assign dv4 = v_q[4] && (va_p[2] || vb_p[2]);
   assign dv5 = v_q[5] && (va_p[3] || vb_p[3]);
-  logic [M*LW-1:0] wq;
+  logic [M*LW-1:0] wq, wq2;                    // wq2: PAIR's word of group 2h + 1
   logic [9*K-1:0]  ina2, inb2;
+  logic            s2, half2;
 
-  if (NG > 1) begin : g_rom
+  if (PAIR) begin : g_rom2                     // both words of the group pair
+    always_ff @(posedge clk_i) begin
+      if (en && dv1) begin
+        wq  <= wrom[GWR'({g1, 1'b0})];
+        wq2 <= wrom[GWR'({g1, 1'b1})];
+      end
+    end
+  end else if (NG > 1) begin : g_rom
+    assign wq2 = '0;
     always_ff @(posedge clk_i) begin
       if (en && dv1) wq <= wrom[g1];
     end
   end else begin : g_rom1
+    assign wq2 = '0;
     always_ff @(posedge clk_i) begin
       if (en && dv1) wq <= wrom[0];
     end
@@ -434,8 +501,10 @@ module u_sync_conv #(
 
   always_ff @(posedge clk_i) begin
     if (en && dv1) begin
-      ina2 <= ina1;
-      inb2 <= inb1;
+      ina2  <= (half1 && !va1) ? inb1 : ina1;  // PAIR: a one-message item's input in A
+      inb2  <= inb1;
+      s2    <= s1;
+      half2 <= half1;
     end
   end
 
@@ -443,15 +512,37 @@ module u_sync_conv #(
 
   for (genvar i = 0; i < M; i++) begin : g_lane
     logic signed [ACC_W-1:0] acc_a, acc_b;
+    logic [9*K-1:0]          mw, mx, mx2;
+    logic [31:0]             mb, mb2;
 
-    // messages A and B share the weights: one u_sc_mac computes both (packed products)
-    u_sc_mac #(.K (K), .ACC_W (ACC_W), .PACK (PACK)) u_mac (
+    // messages A and B share the weights: one u_sc_mac computes both (packed products);
+    // PAIR: a one-message item (half2) has two groups' weights share its input instead
+    if (PAIR) begin : g_pm
+      logic [LW-1:0] lo, hi, sel;
+      assign lo  = wq[LW*i +: LW];
+      assign hi  = wq2[LW*i +: LW];
+      assign sel = s2 ? hi : lo;
+      assign mw  = half2 ? ina2 : sel[9*K-1:0];
+      assign mx  = half2 ? lo[9*K-1:0] : ina2;
+      assign mx2 = half2 ? hi[9*K-1:0] : inb2;
+      assign mb  = half2 ? lo[9*K +: 32] : sel[9*K +: 32];
+      assign mb2 = half2 ? hi[9*K +: 32] : sel[9*K +: 32];
+    end else begin : g_m
+      assign mw  = wq[LW*i +: 9*K];
+      assign mx  = ina2;
+      assign mx2 = inb2;
+      assign mb  = wq[LW*i + 9*K +: 32];
+      assign mb2 = mb;
+    end
+
+    u_sc_mac #(.K (K), .ACC_W (ACC_W), .PACK (PACK), .BIAS2 (PAIR)) u_mac (
       .clk_i  (clk_i),
       .en_i   (en && (dv2 || dv3)),
-      .w_i    (wq[LW*i +: 9*K]),
-      .x_i    (ina2),
-      .x2_i   (inb2),
-      .b_i    (wq[LW*i + 9*K +: 32]),
+      .w_i    (mw),
+      .x_i    (mx),
+      .x2_i   (mx2),
+      .b_i    (mb),
+      .b2_i   (mb2),
       .acc_o  (acc_a),
       .acc2_o (acc_b)
     );
@@ -488,7 +579,7 @@ module u_sync_conv #(
   // as X inside efgcn_top), and plain stage-6 taps
   logic [5*AW-1:0] a_p;
   logic [5*18-1:0] adj_p;
-  logic            va6, vb6, fe6, le6, lg6;
+  logic            va6, vb6, fe6, le6, lg6, s6, half6;
   logic [AW-1:0]   a6;
   logic [17:0]     adj6;
 
@@ -500,6 +591,8 @@ module u_sync_conv #(
       fe_p  <= {fe_p[3:0], fe1};
       le_p  <= {le_p[3:0], le1x};
       lg_p  <= {lg_p[3:0], lg1};
+      s_p   <= {s_p[3:0], s1};
+      h_p   <= {h_p[3:0], half1};
       a_p   <= {a_p[4*AW-1:0], a1};
       adj_p <= {adj_p[4*18-1:0], adj1};
     end
@@ -510,19 +603,41 @@ module u_sync_conv #(
   assign fe6  = fe_p[4];
   assign le6  = le_p[4];
   assign lg6  = lg_p[4];
+  assign s6   = s_p[4];
+  assign half6 = h_p[4];
   assign a6   = a_p[4*AW +: AW];
   assign adj6 = adj_p[4*18 +: 18];
 
   // ---- stage 6: gate, max(A, B), running max; record ----------------------------------------
-  logic [QW-1:0] run_q, fin;
+  logic [FQ-1:0] run_q, fin;
 
-  for (genvar i = 0; i < M; i++) begin : g_max
-    logic [BITS-1:0] a, b, c, base;
-    assign a    = va6 ? qa6[BITS*i +: BITS] : '0;
-    assign b    = vb6 ? qb6[BITS*i +: BITS] : '0;
-    assign c    = (a > b) ? a : b;
-    assign base = fe6 ? ZPO : run_q[BITS*i +: BITS];
-    assign fin[BITS*i +: BITS] = (c > base) ? c : base;
+  if (PAIR) begin : g_max2
+    // lane j < M: group 2h, lane j >= M: group 2h + 1; a two-message item (s) updates one
+    // half with max(A, B), a one-message item both halves (A's product: 2h, B's: 2h + 1)
+    for (genvar j = 0; j < 2 * M; j++) begin : g_lane
+      localparam int I  = j % M;
+      localparam bit HI = (j >= M);
+      logic [BITS-1:0] a, b, c, p, v, base;
+      assign a    = va6 ? qa6[BITS*I +: BITS] : '0;
+      assign b    = vb6 ? qb6[BITS*I +: BITS] : '0;
+      assign c    = (a > b) ? a : b;
+      assign p    = (va6 || vb6) ? (HI ? qb6[BITS*I +: BITS] : qa6[BITS*I +: BITS]) : '0;
+      assign v    = half6 ? p : c;
+      assign base = fe6 ? ZPO : run_q[BITS*j +: BITS];
+      assign fin[BITS*j +: BITS] = !(half6 || s6 == HI) ? run_q[BITS*j +: BITS]
+                                 : (v > base) ? v : base;
+    end
+  end else begin : g_max1
+    for (genvar i = 0; i < M; i++) begin : g_max
+      logic [BITS-1:0] a, b, c, base;
+      assign a    = va6 ? qa6[BITS*i +: BITS] : '0;
+      assign b    = vb6 ? qb6[BITS*i +: BITS] : '0;
+      assign c    = (a > b) ? a : b;
+      assign base = fe6 ? ZPO : run_q[BITS*i +: BITS];
+      assign fin[BITS*i +: BITS] = (c > base) ? c : base;
+    end
+    logic unused_pair6;
+    assign unused_pair6 = ^{s6, half6, s2, half2, wq2};
   end
 
   always_ff @(posedge clk_i) begin
@@ -534,11 +649,11 @@ module u_sync_conv #(
 
   assign rec_go = en && v_q[6] && le6 && lg6 && adj6[4];
 
-  if (NG > 1) begin : g_acc
-    logic [FW-QW-1:0] acc_q;
+  if (NGI > 1) begin : g_acc
+    logic [FW-FQ-1:0] acc_q;
     assign rec_feat = {fin, acc_q};
     always_ff @(posedge clk_i) begin
-      if (en && v_q[6] && le6 && !lg6) acc_q <= rec_feat[FW-1:QW];
+      if (en && v_q[6] && le6 && !lg6) acc_q <= rec_feat[FW-1:FQ];
     end
   end else begin : g_acc1
     assign rec_feat = fin;

@@ -149,6 +149,7 @@ module u_sync_stage
     .DTC     (L_DTC[18*L +: 18]),
     .WFILE   ((L == 2) ? WFILE2 : (L == 3) ? WFILE3 : (L == 4) ? WFILE4 : WFILE5),
     .SKIP    (SKIP_EMPTY),
+    .PAIR    (L_PAIR[L]),
     .OVERLAP (OV)
   ) u_conv (
     .clk_i         (clk_i),

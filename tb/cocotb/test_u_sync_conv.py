@@ -12,7 +12,9 @@ for a channel with at least one vertex and EMPTY_BUSY for an empty one (every sc
 conv_empty_channels: empty channels between full ones); for an instance with SKIP = 1 (4th tuple field; efgcn_cfg_pkg::SKIP_EMPTY, suffix -skip)
 exactly #absent + 9*DIM/M*#present + PIPE_OVERHEAD, counted from each channel's contents;
 with SKIP = 2 (-sparse) #absent + DIM/M*sum(1 + needed offsets) + PIPE_OVERHEAD over present
-vertices (an offset is needed when its adjacency bit of either channel is set);
+vertices (an offset is needed when its adjacency bit of either channel is set), and with PAIR
+(SKIP = 2, DIM/M even) #absent + DIM/(2M)*sum(1 + needed offsets + offsets with both
+messages) + PIPE_OVERHEAD;
 conv_skip_edges adds channels that stress the skip path (only the first / only the last
 vertex present, a checkerboard, alternating rows). Instances with overlap = 1 (5th field)
 have OVERLAP on the feature_mem and the conv: conv_overlap_rows makes the TB a slow
@@ -21,7 +23,7 @@ before the close, read only complete rows (checked at every read) and still give
 record bit-exactly; in the other tests the TB never opens early, so they run as before.
 Record stalls come in bursts longer than the gap between records (a pipeline that does not
 freeze would lose one). Default suite: all tests on Verilator on the "default" set (14 of the
-27 instances of "all"); EFGCN_LONG adds "all" and the "small" set on Icarus. conv_bench runs only for
+29 instances of "all"); EFGCN_LONG adds "all" and the "small" set on Icarus. conv_bench runs only for
 scripts/bench_sync_half.py. The pytest entry and sim_args() are at the bottom.
 """
 from __future__ import annotations
@@ -40,6 +42,7 @@ from cocotb.utils import get_sim_time
 from efgcn_tb.channels import (GEN_ROOT, FmLoader, ProducerPort, channel_words,
                                gen_dir, gen_sources, golden_params, is_first, make_config,
                                params_seed, random_channel, records, sink, wait_value)
+from efgcn.config import neuron_pairs
 from efgcn_tb.clock import CLK_PERIOD_NS, TB
 from efgcn_tb.scoreboard import Scoreboard
 
@@ -64,6 +67,7 @@ class Conv:
         self.in_dim, self.dim = self.cfg.in_dim(layer), self.cfg.dim(layer)
         self.bits_in, self.bits = self.cfg.bits[layer - 2], self.cfg.bits[layer - 1]
         self.cpv = 9 * (self.dim // m)              # cycles per present vertex
+        self.pair = neuron_pairs(self.skip, self.dim, m)    # u_sync_conv PAIR
         self.sweep = self.cpv * self.g ** 2
         self.sb = Scoreboard(f"conv{layer}[{config} m{m}]#{idx}", tb.log)
         self.rng = np.random.default_rng(cocotb.RANDOM_SEED + 7919 * idx)
@@ -165,10 +169,16 @@ class Conv:
         if self.skip == 1:
             return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
         adj = np.asarray(ch.adj).astype(np.int64)
-        both = (adj | (adj >> 9)) & 0x1FF                      # bit k: offset k in either channel
-        offs = sum(((both >> k) & 1) for k in range(9) if k != 4)
+        either = (adj | (adj >> 9)) & 0x1FF                    # bit k: offset k in either channel
+        offs = sum(((either >> k) & 1) for k in range(9) if k != 4)
         items = np.where(adj & SELF_BIT, 1 + offs, 0).sum()
-        return (self.g ** 2 - present) + self.cpv // 9 * int(items) + PIPE_OVERHEAD
+        if not self.pair:
+            return (self.g ** 2 - present) + self.cpv // 9 * int(items) + PIPE_OVERHEAD
+        # PAIR: per pair of groups one more item for each offset with both messages
+        both = adj & (adj >> 9) & 0x1FF
+        full = sum(((both >> k) & 1) for k in range(9))
+        items2 = np.where(adj & SELF_BIT, 1 + offs + full, 0).sum()
+        return (self.g ** 2 - present) + self.cpv // 18 * int(items2) + PIPE_OVERHEAD
 
     def expect(self, chans, golden_out=None):
         from efgcn.golden.layers import sync_conv
@@ -454,7 +464,8 @@ RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.
 
 # (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
 # divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep,
-# skip = 2: -sparse (absent neighbour offsets too); 6th field pack (default 1): u_sc_mac PACK
+# skip = 2: -sparse (absent neighbour offsets too; PAIR where dim/m is even, efgcn.config.
+# neuron_pairs: dim/m = 1 and 2 included); 6th field pack (default 1): u_sc_mac PACK
 SETS = {
     "all": [("tiny-32", 2, 1), ("tiny-32", 3, 2), ("tiny-32", 4, 4), ("tiny-32", 5, 8),
             ("tiny-64", 2, 2), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-64", 4, 2),
@@ -465,13 +476,14 @@ SETS = {
             ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
             ("tiny-32", 2, 1, 2), ("tiny-32", 3, 8, 2), ("tiny-64", 5, 8, 2),
             ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1),
-            ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
+            ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0),
+            ("tiny-32", 5, 8, 2), ("tiny-32-6bit", 5, 4, 2, 1)],
     # the default suite's half of "all": every layer, m = 1..16, 6-bit, each SKIP level, the
-    # overlap and pack = 0, each at least once (the 27 of "all" run with EFGCN_LONG)
-    "default": [("tiny-32", 2, 1), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-32", 5, 8),
+    # overlap and pack = 0, each at least once (the 29 of "all" run with EFGCN_LONG)
+    "default": [("tiny-32", 2, 1), ("tiny-64", 3, 4), ("tiny-64", 4, 16), ("tiny-32", 5, 8, 2),
                 ("tiny-32-6bit", 2, 8), ("tiny-32", 3, 4, 1), ("tiny-64", 5, 8, 1),
                 ("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 2, 1, 2),
-                ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 2, 2, 1),
+                ("tiny-64", 4, 2, 2, 1), ("tiny-32-6bit", 5, 4, 2, 1),
                 ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
     "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
                 ("tiny-64", 4, 2, 2, 1)],
@@ -520,7 +532,8 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack:
     if not wfile.exists() or wfile.read_text() != text:
         wfile.write_text(text)
     return f"""
-  // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}, pack {pack}
+  // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}, pack {pack},
+  // pair {int(neuron_pairs(skip, cfg.dim(layer), m))}
   logic ch_valid_{i}, ch_first_{i}, ch_empty_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
   logic [{aw - 1}:0] c_addr_{i};
   logic [{wi - 1}:0] c_cur_{i}, c_prev_{i}, p_rdata_{i};
@@ -541,6 +554,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack:
     .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),
     .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), .POS(18'h{_packed(lp.pos_code, 9):05x}),
     .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP({skip}),
+    .PAIR(1'b{int(neuron_pairs(skip, cfg.dim(layer), m))}),
     .OVERLAP(1'b{ov}), .PACK(1'b{pack})) u_conv_{i} (
     .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
