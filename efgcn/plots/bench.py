@@ -5,7 +5,7 @@
   paper schedule, -overlap and -skip-overlap on dense input (the worst case), -skip-overlap at
   the three event rates, -sparse-overlap on the bench's dense input (every vertex, not every
   neighbour offset) and at 1.35 M events/s, next to the paper's PL latency (Table 5) and the
-  0.5× / 0.1× targets.
+  0.5× / 0.35× / 0.1× targets.
 * busy.png: sync-conv busy cycles per channel holding a vertex (a full sweep: the worst
   case the budget is for) vs the budget ΔT per layer and preset (load %):
   busy = 9·dim/m·SIZE² + 9 cycles from `Config.sweep_cycles` (the exact count the RTL tests
@@ -98,7 +98,8 @@ def plot_latency(top: dict, lat: dict, paper: dict, out, dpi: int = 130) -> Path
             ax.text(x0, mid * 1.06, _ms(lo) if lo == hi else f"{_ms(lo)}–{_ms(hi)}",
                     ha="center", va="bottom", fontsize=7, rotation=90, bbox=_LABEL_BOX,
                     zorder=5)
-            for f, ls, name in ((0.5, "--", "0.5× paper (worst-case target)"),
+            for f, ls, name in ((0.5, "--", "0.5× paper (worst-case target, round 1)"),
+                                (0.35, "-.", "0.35× paper (worst-case target, round 2)"),
                                 (0.1, ":", "0.1× paper (realistic-stream target)")):
                 ax.hlines(f * lo, g - 0.45, g + 0.45, colors="black", linestyles=ls, lw=1,
                           label=name if g == 0 else None)

@@ -381,7 +381,9 @@ module u_sync_conv #(
     always_ff @(posedge clk_i) begin
       if (state_q == S_IDLE)               s_q <= 1'b0;
       else if (issue)                      s_q <= !si;
-      else if ((skip_v || SKIP_E) && en)   s_q <= si;
+      // not issued: rows gating (an s = 1 item is never held there: its s = 0 item, same
+      // row, was just issued) or the end of the sweep; the counters moved to an s = 0 item
+      else if ((skip_v || SKIP_E) && en)   s_q <= 1'b0;
     end
   end else begin : g_sq0
     assign s_q = 1'b0;
