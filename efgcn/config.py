@@ -312,6 +312,9 @@ class Config:
                 ("schedule", ", ".join(n for n, on in (
                     ("skip empty vertices", self.skip_empty or self.skip_offsets),
                     ("skip absent neighbour offsets", self.skip_offsets),
+                    ("one-message offsets in output-group pairs (conv"
+                     + ",".join(str(l) for l in SYNC_LAYERS if self.pairs_neurons(l)) + ")",
+                     any(self.pairs_neurons(l) for l in SYNC_LAYERS)),
                     ("row overlap", self.overlap)) if on)
                  or "dense sweeps, one layer after the other (paper)"),
                 ("clock", f"{self.clock_hz / 1e6:g} MHz"),

@@ -235,7 +235,8 @@ FATALS = {
     "u_maxpool.sv": ["derived"],
     "u_mp_rmw.sv": ["derived"],
     "u_sc_mac.sv": ["derived", "config"],
-    "u_sync_conv.sv": ["config", "config", "config", "bundle", "config", "bundle"],  # SKIP
+    "u_sync_conv.sv": ["config", "config", "config", "bundle", "config", "bundle",
+                       "derived"],  # SKIP; PAIR from neuron_pairs
     "u_sync_pool.sv": ["config", "config", "local"],
     "u_sync_stage.sv": ["local", "derived"],                      # L in 2..5 (efgcn_top)
 }
