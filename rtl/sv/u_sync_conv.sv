@@ -55,13 +55,13 @@
 // the real-time budget are unchanged. (Timing: memory read data -> priority encoder ->
 // read address in one cycle.)
 // PAIR = 1 (SKIP = 2 and DIM/M even; efgcn.config.neuron_pairs): the groups go in pairs
-// h = (2h, 2h+1) and an offset that carries only one of its two messages costs one item for
-// both groups: the packed multiplier takes the message's input as its single operand and
-// the two groups' weights as its packed pair (w_2h * x and w_2h+1 * x instead of w * xA and
-// w * xB; the same 9 x 27 product, exact likewise), each with its group's bias. An offset
-// with both messages costs two items, (h, s = 0) for group 2h and (h, s = 1) for 2h+1, as
-// without PAIR. Per pair of groups: the centre, then each needed offset, one or two items;
-// whether an offset has both is decided from the adjacency word in the cycle after its
+// h = (2h, 2h+1), and each item computes one message for both groups of its pair: the packed
+// multiplier takes the message's input as its single operand and the two groups' weights as
+// its packed pair (w_2h * x and w_2h+1 * x instead of w * xA and w * xB; the same 9 x 27
+// product, exact likewise), each with its group's bias. So an offset costs one item per
+// message it carries: per pair of groups the centre, then each needed offset, with
+// (h, e, s = 0) for its first message (A if present, else B) and (h, e, s = 1) for B when it
+// carries both. Whether it does is decided from the adjacency word in the cycle after its
 // s = 0 item is issued (for the first centre, the cycle its word arrives), so no cycle is
 // lost. Both ROM words of the pair are read per item (a two-port ROM). busy_o per channel is
 // exactly #absent + DIM/(2M) * sum over present vertices of (#needed offsets, the centre
@@ -427,7 +427,7 @@ module u_sync_conv #(
   end
 
   logic [17:0]    adj1;
-  logic           va1, vb1, le1x, half1;
+  logic           va1, vb1, le1x, msgb1;
   logic [9*K-1:0] ina1, inb1;
 
   assign adj1 = fe1 ? rd_cur_i[17:0] : adj_q;
@@ -435,8 +435,8 @@ module u_sync_conv #(
   assign le1x   = (SKIP_E && fe1) ? (need_of(adj1) == '0 && (!PAIR || s1 || !adj1[13])) : le1;
   assign va1  = adj1[4] && adj1[5'(k1)];
   assign vb1  = adj1[4] && adj1[5'd9 + 5'(k1)];
-  // PAIR: an s = 0 item whose offset carries one message computes both groups of it
-  assign half1 = PAIR && !s1 && !(va1 && vb1);
+  // PAIR: the item's message is B (the previous channel's): an s = 1 item, or the only one
+  assign msgb1 = PAIR && (s1 || !va1);
 
   // feature terms code - ZP_IN, in [-255, 255]: 9 bits hold them (bit 9 is a sign copy)
   for (genvar f = 0; f < IN_DIM; f++) begin : g_in
@@ -468,7 +468,7 @@ module u_sync_conv #(
   // present message (va || vb): stage 6 ignores the results of the others (a, b = 0 below),
   // so an absent vertex or neighbour costs no arithmetic; the registers hold instead (clock
   // enables; in simulation Verilator skips the arithmetic in those cycles).
-  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p, s_p, h_p;  // stage s (2..6) at bit s-2 (below)
+  logic [4:0] va_p, vb_p, fe_p, le_p, lg_p, s_p, b_p;  // stage s (2..6) at bit s-2 (below)
   logic dv1, dv2, dv3, dv4, dv5;                 // stage s holds an item with a message
   assign dv1 = v_q[1] && (va1 || vb1);
   assign dv2 = v_q[2] && (va_p[0] || vb_p[0]);
@@ -477,7 +477,6 @@ module u_sync_conv #(
   assign dv5 = v_q[5] && (va_p[3] || vb_p[3]);
   logic [M*LW-1:0] wq, wq2;                    // wq2: PAIR's word of group 2h + 1
   logic [9*K-1:0]  ina2, inb2;
-  logic            s2, half2;
 
   if (PAIR) begin : g_rom2                     // both words of the group pair
     always_ff @(posedge clk_i) begin
@@ -503,10 +502,8 @@ module u_sync_conv #(
 
   always_ff @(posedge clk_i) begin
     if (en && dv1) begin
-      ina2  <= (half1 && !va1) ? inb1 : ina1;  // PAIR: a one-message item's input in A
+      ina2  <= msgb1 ? inb1 : ina1;            // PAIR: the item's message
       inb2  <= inb1;
-      s2    <= s1;
-      half2 <= half1;
     end
   end
 
@@ -518,17 +515,15 @@ module u_sync_conv #(
     logic [31:0]             mb, mb2;
 
     // messages A and B share the weights: one u_sc_mac computes both (packed products);
-    // PAIR: a one-message item (half2) has two groups' weights share its input instead
+    // PAIR: the two groups' weights share the item's one message instead
     if (PAIR) begin : g_pm
-      logic [LW-1:0] lo, hi, sel;
-      assign lo  = wq[LW*i +: LW];
-      assign hi  = wq2[LW*i +: LW];
-      assign sel = s2 ? hi : lo;
-      assign mw  = half2 ? ina2 : sel[9*K-1:0];
-      assign mx  = half2 ? lo[9*K-1:0] : ina2;
-      assign mx2 = half2 ? hi[9*K-1:0] : inb2;
-      assign mb  = half2 ? lo[9*K +: 32] : sel[9*K +: 32];
-      assign mb2 = half2 ? hi[9*K +: 32] : sel[9*K +: 32];
+      assign mw  = ina2;
+      assign mx  = wq[LW*i +: 9*K];
+      assign mx2 = wq2[LW*i +: 9*K];
+      assign mb  = wq[LW*i + 9*K +: 32];
+      assign mb2 = wq2[LW*i + 9*K +: 32];
+      logic unused_b;
+      assign unused_b = ^inb2;
     end else begin : g_m
       assign mw  = wq[LW*i +: 9*K];
       assign mx  = ina2;
@@ -581,7 +576,7 @@ module u_sync_conv #(
   // as X inside efgcn_top), and plain stage-6 taps
   logic [5*AW-1:0] a_p;
   logic [5*18-1:0] adj_p;
-  logic            va6, vb6, fe6, le6, lg6, s6, half6;
+  logic            va6, vb6, fe6, le6, lg6, s6, msgb6;
   logic [AW-1:0]   a6;
   logic [17:0]     adj6;
 
@@ -594,7 +589,7 @@ module u_sync_conv #(
       le_p  <= {le_p[3:0], le1x};
       lg_p  <= {lg_p[3:0], lg1};
       s_p   <= {s_p[3:0], s1};
-      h_p   <= {h_p[3:0], half1};
+      b_p   <= {b_p[3:0], msgb1};
       a_p   <= {a_p[4*AW-1:0], a1};
       adj_p <= {adj_p[4*18-1:0], adj1};
     end
@@ -606,7 +601,7 @@ module u_sync_conv #(
   assign le6  = le_p[4];
   assign lg6  = lg_p[4];
   assign s6   = s_p[4];
-  assign half6 = h_p[4];
+  assign msgb6 = b_p[4];
   assign a6   = a_p[4*AW +: AW];
   assign adj6 = adj_p[4*18 +: 18];
 
@@ -614,20 +609,17 @@ module u_sync_conv #(
   logic [FQ-1:0] run_q, fin;
 
   if (PAIR) begin : g_max2
-    // lane j < M: group 2h, lane j >= M: group 2h + 1; a two-message item (s) updates one
-    // half with max(A, B), a one-message item both halves (A's product: 2h, B's: 2h + 1)
+    // lane j < M: group 2h (A's product), lane j >= M: group 2h + 1 (B's product), both of
+    // the item's one message; the pair's first item (the centre's s = 0) starts from ZP
+    logic pres6;
+    assign pres6 = msgb6 ? vb6 : va6;
     for (genvar j = 0; j < 2 * M; j++) begin : g_lane
       localparam int I  = j % M;
       localparam bit HI = (j >= M);
-      logic [BITS-1:0] a, b, c, p, v, base;
-      assign a    = va6 ? qa6[BITS*I +: BITS] : '0;
-      assign b    = vb6 ? qb6[BITS*I +: BITS] : '0;
-      assign c    = (a > b) ? a : b;
-      assign p    = (va6 || vb6) ? (HI ? qb6[BITS*I +: BITS] : qa6[BITS*I +: BITS]) : '0;
-      assign v    = half6 ? p : c;
-      assign base = fe6 ? ZPO : run_q[BITS*j +: BITS];
-      assign fin[BITS*j +: BITS] = !(half6 || s6 == HI) ? run_q[BITS*j +: BITS]
-                                 : (v > base) ? v : base;
+      logic [BITS-1:0] v, base;
+      assign v    = !pres6 ? '0 : HI ? qb6[BITS*I +: BITS] : qa6[BITS*I +: BITS];
+      assign base = (fe6 && !s6) ? ZPO : run_q[BITS*j +: BITS];
+      assign fin[BITS*j +: BITS] = (v > base) ? v : base;
     end
   end else begin : g_max1
     for (genvar i = 0; i < M; i++) begin : g_max
@@ -639,7 +631,7 @@ module u_sync_conv #(
       assign fin[BITS*i +: BITS] = (c > base) ? c : base;
     end
     logic unused_pair6;
-    assign unused_pair6 = ^{s6, half6, s2, half2, wq2};
+    assign unused_pair6 = ^{s6, msgb6, wq2};
   end
 
   always_ff @(posedge clk_i) begin
