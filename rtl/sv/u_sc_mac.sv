@@ -15,7 +15,7 @@
 // is a 9-bit decrement (WP486 forms it in the DSP pre-adder). PACK = 0: two multiplications
 // per term. Both are exact; the results are the same bit for bit.
 // The roles may swap (u_sync_conv PAIR): w_i one input, x_i / x2_i two neurons' weights;
-// the products are the same, and BIAS2 = 1 gives acc2_o its own bias b2_i.
+// the products are formed the same way, and BIAS2 = 1 gives acc2_o its own bias b2_i.
 //
 // Two register stages, both enabled by en_i (the caller's pipeline enable):
 //   stage a: partial sums of groups of 4 products (20 bits each) and the bias, registered
