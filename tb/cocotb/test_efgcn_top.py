@@ -580,8 +580,8 @@ def test_efgcn_top_schedule(config):
     """The latency schedules (efgcn.config skip_empty / skip_offsets / overlap, suffixes -skip,
     -sparse, -overlap): the same full pipeline, real-time and reliability checks as the paper
     schedule, every beat bit-exact with golden (the schedule must not change any result).
-    -sparse-overlap (every skip and the overlap at once) runs in the default suite,
-    -skip-overlap behind EFGCN_LONG."""
+    All four run behind EFGCN_LONG; the default suite runs tiny-32-sparse-overlap natively
+    (tests/test_native_regression.py: a whole window and the dense real-time case)."""
     extra, env = [], {"EFGCN_TOP_WINDOWS": "2"}
     if config.endswith("-overlap") and config != "tiny-32-overlap":   # silences, dense worst case
         extra, env = ["silence", "dense_sustained"], {**env, "EFGCN_TOP_DENSE_PERIODS": "2"}
@@ -611,7 +611,8 @@ def test_efgcn_top_dense_budget(config):
     channel of two output periods, paced in real time (cocotb dense_sustained): every beat
     and prediction exact and no overrun anywhere (each layer keeps within its channel
     period although, with overlap, its busy window starts early on its producer's rows).
-    tiny-32-sparse-overlap runs it in the default suite (test_efgcn_top_schedule)."""
+    The default suite runs it natively on tiny-32-sparse-overlap
+    (tests/test_native_regression.py::test_dense_realtime)."""
     run_top(config, "verilator", ["dense_sustained"],
             env={"EFGCN_TOP_DENSE_PERIODS": "2"})
 
