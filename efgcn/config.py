@@ -36,10 +36,11 @@ SYNC_LAYERS = (2, 3, 4, 5)
 
 
 def neuron_pairs(skip_level: int, dim: int, m: int) -> bool:
-    """u_sync_conv PAIR: with -sparse (SKIP 2) and an even number of output groups dim/m, an
-    offset that carries only one of its two messages computes two output groups of it in one
-    cycle (the packed multiplier's two products: two weights, one input) instead of one
-    group of both messages (rtl/sv/u_sync_conv.sv)."""
+    """u_sync_conv PAIR: with -sparse (SKIP 2) and an even number of output groups dim/m, the
+    groups go in pairs and each cycle computes one message for both groups of a pair (the
+    packed multiplier's two products: two weights, one input): per pair of groups an offset
+    costs one cycle per message it carries, where without PAIR it costs one cycle per group
+    for both messages (rtl/sv/u_sync_conv.sv)."""
     return skip_level == 2 and (dim // m) % 2 == 0
 
 
@@ -312,7 +313,7 @@ class Config:
                 ("schedule", ", ".join(n for n, on in (
                     ("skip empty vertices", self.skip_empty or self.skip_offsets),
                     ("skip absent neighbour offsets", self.skip_offsets),
-                    ("one-message offsets in output-group pairs (conv"
+                    ("output groups in pairs, one cycle per message (conv"
                      + ",".join(str(l) for l in SYNC_LAYERS if self.pairs_neurons(l)) + ")",
                      any(self.pairs_neurons(l) for l in SYNC_LAYERS)),
                     ("row overlap", self.overlap)) if on)
