@@ -63,6 +63,9 @@ class Config:
     # issue 18: inside a present vertex only the neighbour offsets that carry a message are
     # swept (implies skip_empty's 1 cycle per absent vertex); suffix -sparse
     skip_offsets: bool = False
+    # issue 18: sync convs by projection (u_proj_conv: each cell projected once, a message is
+    # one addition, PH = 3 phases per projection); suffix -proj
+    project: bool = False
     clock_hz: int = 200_000_000
     tick_bits: int = 12            # bits of the tick stored in the neighbourhood matrix
     fifo_depth: int = 1024         # input event FIFO
@@ -268,8 +271,8 @@ class Config:
         return 2 if self.skip_offsets else int(self.skip_empty)
 
     def pairs_neurons(self, layer: int) -> bool:
-        """u_sync_conv PAIR for conv `layer` (`neuron_pairs`)."""
-        return neuron_pairs(self.skip_level, self.dim(layer), self.m(layer))
+        """u_sync_conv PAIR for conv `layer` (`neuron_pairs`); u_proj_conv has none."""
+        return not self.project and neuron_pairs(self.skip_level, self.dim(layer), self.m(layer))
 
     # ---- numerics ----------------------------------------------------------------------
     def acc_bits(self, layer: int) -> int:
@@ -316,7 +319,8 @@ class Config:
                     ("output groups in pairs, one cycle per message (conv"
                      + ",".join(str(l) for l in SYNC_LAYERS if self.pairs_neurons(l)) + ")",
                      any(self.pairs_neurons(l) for l in SYNC_LAYERS)),
-                    ("row overlap", self.overlap)) if on)
+                    ("row overlap", self.overlap),
+                    ("sync convs by projection (u_proj_conv)", self.project)) if on)
                  or "dense sweeps, one layer after the other (paper)"),
                 ("clock", f"{self.clock_hz / 1e6:g} MHz"),
                 ("tick", f"{float(self.tick_us):g} us"),
@@ -389,8 +393,10 @@ PRESETS["tiny-64"] = Config(name="tiny-64", dims=(16, 8, 8, 16, 16), beta=64,
                             fifo_depth=32)
 
 _CUSTOM = re.compile(r"^(?P<v>[sbl])-(?P<beta>\d+)-(?P<tw>\d+)ms(-(?P<bits>[678])bit)?(-m(?P<m>\d+))?$")
-# Schedule suffixes, accepted after any configuration name: -ii<N>, -skip, -sparse, -overlap.
-_SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<sparse>sparse)|(?P<overlap>overlap))$")
+# Schedule suffixes, accepted after any configuration name: -ii<N>, -skip, -sparse, -overlap,
+# -proj.
+_SCHED_SUFFIX = re.compile(r"-(ii(?P<ii>\d+)|(?P<skip>skip)|(?P<sparse>sparse)|(?P<overlap>overlap)|"
+                           r"(?P<proj>proj))$")
 
 
 # Modifiers of any preset, before the schedule suffixes: -<b>bit, -m<k>, -m<k2>.<k3>.<k4>.<k5>.
@@ -425,7 +431,8 @@ def get_config(name: str, allow_overload: bool = False) -> Config:
             sched.setdefault("ii", int(mt["ii"]))
         else:
             sched.setdefault("skip_empty" if mt["skip"] else
-                             "skip_offsets" if mt["sparse"] else "overlap", True)
+                             "skip_offsets" if mt["sparse"] else
+                             "project" if mt["proj"] else "overlap", True)
         base = base[:mt.start()]
     if base in PRESETS:
         cfg = PRESETS[base]

@@ -38,6 +38,16 @@ def weight_file(layer: int) -> str:
     return f"conv{layer}_w.mem"
 
 
+def rom_files(cfg: Config) -> list[str]:
+    """Every $readmemh file of `cfg` that generate() writes (bare names, read from the
+    simulator's or tool's working directory): the u_sync_conv weights, and with -proj
+    u_proj_conv's projection weights and message constants."""
+    out = [weight_file(i) for i in SYNC_LAYERS]
+    if cfg.project:
+        out += [f(i) for i in SYNC_LAYERS for f in (proj_weight_file, proj_const_file)]
+    return out
+
+
 def layer_tables(cfg: Config) -> list[str]:
     """Per-layer values as tables for u_sync_stage (one module for conv2..5): entry l =
     layer l (FM_*: feature memory b = 1..5); entries without a layer hold 0."""
@@ -77,7 +87,9 @@ def params_layer_tables(cfg: Config, qp) -> list[str]:
                                     for l, s in enumerate(sync)], 18),
             _packed_table("L_DTC", [_packed(lay[l].dt_code, 9) if s else 0
                                     for l, s in enumerate(sync)], 18)] + \
-        [f'  parameter WFILE{l} = "{weight_file(l)}";' for l in SYNC_LAYERS]
+        [f'  parameter WFILE{l} = "{weight_file(l)}";' for l in SYNC_LAYERS] + \
+        [f'  parameter PFILE{l} = "{proj_weight_file(l)}";' for l in SYNC_LAYERS] + \
+        [f'  parameter CFILE{l} = "{proj_const_file(l)}";' for l in SYNC_LAYERS]
 
 
 def regmap_lines() -> list[str]:
@@ -119,6 +131,7 @@ def package_text(cfg: Config) -> str:
         # u_sync_conv SKIP: 0 paper, 1 -skip (absent vertices), 2 -sparse (and absent offsets)
         f"  parameter int SKIP_EMPTY = {cfg.skip_level};",
         f"  parameter bit OVERLAP = 1'b{int(cfg.overlap)};",
+        f"  parameter bit PROJECT = 1'b{int(cfg.project)};",
         f"  parameter int FIFO_DEPTH = {cfg.fifo_depth};",
         f"  parameter int N_SLOTS = {N_SLOTS};",
         f"  parameter int SELF_SLOT = {SELF_SLOT};",
@@ -191,6 +204,75 @@ def weight_rom_text(lp, m: int) -> str:
         lines.append(f"{word:0{digits}x}\n")
     return "".join(lines)
 
+
+
+PROJ_PHASES = 3                # u_proj_conv PH: IN_DIM / 3 packed products per lane
+
+
+def proj_weight_file(layer: int) -> str:
+    """u_proj_conv's projection-weight ROM of sync conv `layer` (PFILE<layer>)."""
+    return f"conv{layer}_p.mem"
+
+
+def proj_const_file(layer: int) -> str:
+    """u_proj_conv's message-constant ROM of sync conv `layer` (CFILE<layer>)."""
+    return f"conv{layer}_c.mem"
+
+
+def _groups(lp, m: int) -> int:
+    if m < 1 or lp.dim % m:
+        raise ValueError(f"m = {m} must divide the layer width {lp.dim}")
+    return lp.dim // m
+
+
+def proj_rom_text(lp, m: int, phases: int = PROJ_PHASES) -> str:
+    """conv<l>_p.mem as u_proj_conv's PFILE: DIM/m * phases lines, line g*phases + p holds
+    lane i's TP = ceil(IN_DIM/phases) feature weights W[g*m + i][p*TP + t] (9-bit two's
+    complement, 0 past IN_DIM) at [9*(TP*i + t) +: 9]."""
+    d_in = lp.weight.shape[1] - 3
+    tp = -(-d_in // phases)
+    digits = (W_BITS * tp * m + 3) // 4
+    lines = []
+    for g in range(_groups(lp, m)):
+        for p in range(phases):
+            word = 0
+            for i in range(m):
+                row = lp.weight[g * m + i]
+                w = [int(row[p * tp + t]) if p * tp + t < d_in else 0 for t in range(tp)]
+                word |= _packed(w, W_BITS) << (W_BITS * tp * i)
+            lines.append(f"{word:0{digits}x}\n")
+    return "".join(lines)
+
+
+# u_proj_conv column k -> dx + 1 (k = 0: the centre column, 1: dx = -1, 2: dx = +1)
+PROJ_COLUMNS = (1, 0, 2)
+
+
+def const_rom_text(lp, m: int, zp_in: int, acc_w: int) -> str:
+    """conv<l>_c.mem as u_proj_conv's CFILE: DIM/m * 3 lines, line g*3 + k holds lane i's
+    message constants (golden message_constants: bias + position part) of column k, row dy
+    and channel dt at [acc_w*(7*i + 2*(dy+1) + dt) +: acc_w], and at [acc_w*(7*i + 6)] the
+    feature part of a cell without a vertex (all-zero codes): -zp_in * sum_f W[o][f]."""
+    import numpy as np
+    from efgcn.golden.layers import message_constants
+    d_in = lp.weight.shape[1] - 3
+    consts = message_constants(lp)                             # [18, dim]
+    zero = -int(zp_in) * lp.weight[:, :d_in].astype(np.int64).sum(axis=1)
+    lim = 1 << (acc_w - 1)
+    if max(abs(int(consts.min())), int(consts.max()), abs(int(zero.min())),
+           int(zero.max())) >= lim:
+        raise ValueError(f"a message constant does not fit {acc_w} signed bits")
+    digits = (acc_w * 7 * m + 3) // 4
+    lines = []
+    for g in range(_groups(lp, m)):
+        for dxi in PROJ_COLUMNS:
+            vals = []
+            for i in range(m):
+                o = g * m + i
+                vals += [int(consts[9 * (j % 2) + 3 * (j // 2) + dxi, o]) for j in range(6)]
+                vals.append(int(zero[o]))
+            lines.append(f"{_packed(vals, acc_w):0{digits}x}\n")
+    return "".join(lines)
 
 CONV1_TPOS_BITS = 19           # |w1*pos(dx) + w2*pos(dy)| <= 2 * 256 * 256 = 2^17
 CONV1_TPOS_ROW = 64            # entries per neuron: every unit's STEPS-entry slice fits
@@ -281,7 +363,12 @@ def generate(cfg: Config, outdir: str | Path, params=None) -> list[Path]:
     if params is not None:
         texts[f"{PARAMS_PKG_NAME}.sv"] = params_package_text(cfg, params)
         for i in range(2, 6):
-            texts[weight_file(i)] = weight_rom_text(params.layers[i - 1], cfg.m(i))
+            lp = params.layers[i - 1]
+            texts[weight_file(i)] = weight_rom_text(lp, cfg.m(i))
+            if cfg.project:
+                texts[proj_weight_file(i)] = proj_rom_text(lp, cfg.m(i))
+                texts[proj_const_file(i)] = const_rom_text(lp, cfg.m(i), params.zp_in(i),
+                                                           cfg.acc_bits(i))
     outdir.mkdir(parents=True, exist_ok=True)
     changed = {n: t for n, t in texts.items()
                if not (outdir / n).is_file() or (outdir / n).read_text() != t}

@@ -41,7 +41,7 @@ def generate_sources(config: str, outdir: Path, bundle: Path | None = None,
     "parameters": description, "config": cfg}.
     """
     from efgcn.config import get_config
-    from efgcn.hwgen import generate
+    from efgcn.hwgen import generate, rom_files
     cfg = get_config(config)
     warnings: list[str] = []
     if bundle:
@@ -53,7 +53,7 @@ def generate_sources(config: str, outdir: Path, bundle: Path | None = None,
         random = True
     outdir = Path(outdir)
     pkgs = [Path(p).resolve() for p in generate(cfg, outdir, qp)]
-    mem = sorted(p.resolve() for p in outdir.glob("conv*_w.mem"))
+    mem = sorted((outdir / f).resolve() for f in rom_files(cfg))
     return {"packages": pkgs, "mem": mem, "random": random, "parameters": desc, "config": cfg,
             "seed": seed if random else None, "warnings": warnings}
 

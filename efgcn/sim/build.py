@@ -130,13 +130,13 @@ class HwSources:
     """The generated files of one (configuration, parameters): a folder named by content."""
     folder: Path
     packages: tuple[Path, ...]        # efgcn_cfg_pkg.sv, efgcn_params_pkg.sv (compile order)
-    weights: tuple[Path, ...]         # conv2..5_w.mem (read at start-up from the run folder)
+    weights: tuple[Path, ...]         # the ROM files (hwgen.rom_files; read at start-up from the run folder)
 
 
 def hw_sources(cfg, params) -> HwSources:
     """efgcn.hwgen's packages and weight files for (cfg, params), under
     cache_root()/gen/<config>-<hash of the files>."""
-    from efgcn.hwgen import generate, weight_file
+    from efgcn.hwgen import generate, rom_files
     params.check(cfg)
     with tempfile.TemporaryDirectory() as tmp:
         files = generate(cfg, tmp, params)
@@ -154,7 +154,7 @@ def hw_sources(cfg, params) -> HwSources:
             except OSError:                 # another process made it first: same content
                 shutil.rmtree(part, ignore_errors=True)
         pkgs = tuple(folder / Path(f).name for f in files)
-    return HwSources(folder, pkgs, tuple(folder / weight_file(i) for i in range(2, 6)))
+    return HwSources(folder, pkgs, tuple(folder / f for f in rom_files(cfg)))
 
 
 @dataclasses.dataclass(frozen=True)

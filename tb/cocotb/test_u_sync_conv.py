@@ -47,6 +47,10 @@ from efgcn_tb.clock import CLK_PERIOD_NS, TB
 from efgcn_tb.scoreboard import Scoreboard
 
 PIPE_OVERHEAD = 9    # busy cycles per channel beyond 9*DIM/M*G^2: drain 7, done 1, close 1
+# u_proj_conv: busy cycles beyond (G^2 + G + 2)*T: the front's last cell is counted 4 cycles
+# after its last item, the back's last item then drains 6 stages, done 1, close 1 (+1: the
+# back's last item is issued T - 1 cycles into its vertex)
+PROJ_OVERHEAD = 12
 EMPTY_BUSY = 2       # busy cycles of an empty input channel (no sweep): done 1, close 1
 SELF_BIT = 1 << 4    # adjacency bit 4: the vertex exists (contracts §6)
 
@@ -55,7 +59,7 @@ class Conv:
     """One instance of the harness: its golden layer, loader, sinks and scoreboard."""
 
     def __init__(self, tb: "ConvTB", idx: int, config: str, layer: int, m: int, skip: int,
-                 overlap: int, seed: int):
+                 overlap: int, seed: int, proj: int = 0):
         self.tb, self.i, self.config, self.layer, self.m = tb, idx, config, layer, m
         self.skip, self.overlap = int(skip), bool(overlap)
         dut = tb.dut
@@ -67,8 +71,14 @@ class Conv:
         self.in_dim, self.dim = self.cfg.in_dim(layer), self.cfg.dim(layer)
         self.bits_in, self.bits = self.cfg.bits[layer - 2], self.cfg.bits[layer - 1]
         self.cpv = 9 * (self.dim // m)              # cycles per present vertex
-        self.pair = neuron_pairs(self.skip, self.dim, m)    # u_sync_conv PAIR
+        self.proj = bool(proj)                      # u_proj_conv (-proj)
+        self.pair = not self.proj and neuron_pairs(self.skip, self.dim, m)   # u_sync_conv PAIR
         self.sweep = self.cpv * self.g ** 2
+        # busy_o of a dense channel: u_sync_conv's sweep + PIPE_OVERHEAD; u_proj_conv's back
+        # engine issues 3*DIM/M items per vertex from front cell G + 2 on, one vertex per
+        # T = PH*DIM/M = 3*DIM/M cycles (rtl/sv/u_proj_conv.sv "Cost")
+        self.dense = (self.sweep + PIPE_OVERHEAD if not self.proj else
+                      (self.g ** 2 + self.g + 2) * 3 * (self.dim // m) + PROJ_OVERHEAD)
         self.sb = Scoreboard(f"conv{layer}[{config} m{m}]#{idx}", tb.log)
         self.rng = np.random.default_rng(cocotb.RANDOM_SEED + 7919 * idx)
         self.prng = random.Random(cocotb.RANDOM_SEED + idx)
@@ -78,6 +88,7 @@ class Conv:
         self.out_stall = self.close_stall = 0.0
         self.out_burst = 0
         self.busy: list[int] = []
+        self._prev_exists: dict[int, np.ndarray] = {}   # proj_items: per channel (expect)
         self.opened: list[int] = []                 # open_o with each busy_o rise
         self.rises = 0                              # busy_o rising edges (sweep starts)
         self.sig("out_ready_i").value = 1
@@ -86,7 +97,7 @@ class Conv:
             self.sig(n).value = 0
         # an input close waits for the sweep of the channel before (slowed by record stalls)
         tb.watch(f"close_{idx}", f"close_valid_i_{idx}", f"close_ready_o_{idx}",
-                 lambda: 4 * int((self.sweep + PIPE_OVERHEAD + 8) * self.stall_factor()))
+                 lambda: 4 * int((self.dense + 8) * self.stall_factor()))
 
     def stall_factor(self) -> float:
         """How much the record and close stalls can stretch a sweep (at most)."""
@@ -94,7 +105,7 @@ class Conv:
 
     def chain_cycles(self, chans) -> int:
         """What a chain of channels should take: writes, then each sweep, stretched."""
-        return int(sum(len(channel_words(ch, self.bits_in)) + self.busy_want(ch) + 8
+        return int(sum(len(channel_words(ch, self.bits_in)) + (self.busy_want(ch) or self.dense) + 8
                        for ch in chans) * self.stall_factor())
 
     def start_monitors(self):
@@ -165,7 +176,9 @@ class Conv:
         if present == 0:
             return EMPTY_BUSY
         if not self.skip:
-            return self.sweep + PIPE_OVERHEAD
+            return self.dense
+        if self.proj:
+            return None         # data-dependent (two engines): busy_check bounds it
         if self.skip == 1:
             return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
         adj = np.asarray(ch.adj).astype(np.int64)
@@ -180,10 +193,51 @@ class Conv:
         items2 = np.where(adj & SELF_BIT, 1 + offs + full, 0).sum()
         return (self.g ** 2 - present) + self.cpv // 18 * int(items2) + PIPE_OVERHEAD
 
+    def busy_check(self, chans, exact: bool = True):
+        """busy_o of each channel against busy_want: equal (exact), or at least it (record
+        stalls add cycles). u_proj_conv with SKIP >= 1 is data-dependent: at least the
+        slower engine's items + 9 (drain, done, close) and at most the dense sweep."""
+        assert len(self.busy) == len(chans), f"#{self.i}: {len(self.busy)} sweeps"
+        for n, (b, ch) in enumerate(zip(self.busy, chans)):
+            want = self.busy_want(ch)
+            if want is None:
+                lo = max(self.proj_items(ch)) + PIPE_OVERHEAD
+                ok = lo <= b <= (self.dense if exact else 10 * self.dense)
+                want = f"{lo}..{self.dense}"
+            else:
+                ok = b == want if exact else b >= want
+            assert ok, f"#{self.i} (skip {self.skip}) channel {n}: busy {b}, want {want}"
+
+    def proj_items(self, ch) -> tuple[int, int]:
+        """u_proj_conv SKIP >= 1: the (front, back) items of a channel (rtl/sv/u_proj_conv.sv
+        "Cost"): per cell 3*NG with a vertex in either channel (the previous one: not in a
+        first channel), else 1; per vertex 3*NG (SKIP 1) or NG*(1 + columns dx = -1, +1
+        with an adjacency bit of either channel) (SKIP 2), 1 for an absent one."""
+        ng = self.dim // self.m
+        adj = np.asarray(ch.adj).astype(np.int64)
+        cur = (adj & SELF_BIT) != 0
+        prev = self.prev_present(ch)
+        front = int(np.where(cur | prev, 3 * ng, 1).sum())
+        if self.skip == 1:
+            back = int(np.where(cur, 3 * ng, 1).sum())
+        else:
+            side = [np.zeros(adj.shape, bool), np.zeros(adj.shape, bool)]
+            for j, dx in enumerate((0, 2)):
+                for dy in range(3):
+                    for dt in (0, 1):
+                        side[j] |= ((adj >> (9 * dt + 3 * dy + dx)) & 1) != 0
+            back = int(np.where(cur, ng * (1 + side[0].astype(int) + side[1]), 1).sum())
+        return front, back
+
+    def prev_present(self, ch):
+        return self._prev_exists.get(id(ch), np.zeros(np.asarray(ch.adj).shape, bool))
+
     def expect(self, chans, golden_out=None):
         from efgcn.golden.layers import sync_conv
         for n, ch in enumerate(chans):
             first = is_first(chans, n)
+            self._prev_exists[id(ch)] = (np.zeros(np.asarray(ch.adj).shape, bool) if first
+                                         else (np.asarray(chans[n - 1].adj) & SELF_BIT) != 0)
             out = sync_conv(self.lp, self.zp_in, ch, None if first else chans[n - 1])
             if golden_out is not None:        # the pipeline's own result must agree
                 assert np.array_equal(out.feat, golden_out[n].feat)
@@ -199,7 +253,7 @@ class Conv:
         for n, ch in enumerate(chans):
             await self.loader.write(channel_words(ch, self.bits_in))
             await self.loader.close(is_first(chans, n), polite=not early)
-        limit = 60 * (self.sweep + PIPE_OVERHEAD) + 2000
+        limit = 60 * self.dense + 2000
         for _ in range(limit // 100):
             if not self.sb.expected:
                 break
@@ -215,8 +269,8 @@ class ConvTB(TB):
         self.seed = params_seed()
         insts = json.loads(os.environ["EFGCN_CONV_INSTANCES"])
         assert int(dut.N_INST.value) == len(insts)
-        self.convs = [Conv(self, i, c, lyr, m, skip, ov, self.seed)
-                      for i, (c, lyr, m, skip, ov, _pack) in enumerate(insts)]
+        self.convs = [Conv(self, i, c, lyr, m, skip, ov, self.seed, proj)
+                      for i, (c, lyr, m, skip, ov, _pack, proj) in enumerate(insts)]
 
     async def start(self):
         # each feature memory clears its g^2 words after reset (a test re-arms its own bound)
@@ -242,8 +296,7 @@ async def conv_mixed_channels(dut):
     chains = [c.chain(MIXED, seg_every=5) for c in tb.convs]
     await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
     for c, chans in zip(tb.convs, chains):
-        want = [c.busy_want(ch) for ch in chans]
-        assert c.busy == want, f"#{c.i} (skip {c.skip}): busy {c.busy}, want {want}"
+        c.busy_check(chans)
         assert int(c.sig("overrun_cnt_o").value) == 0
     tb.log.info("busy cycles per channel: %s",
                 [(c.layer, c.m, c.skip, c.busy) for c in tb.convs])
@@ -261,7 +314,7 @@ async def conv_empty_channels(dut):
     chains = [c.chain(kinds, seg_every=5) for c in tb.convs]
     await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
     for c in tb.convs:
-        want = [EMPTY_BUSY if k == "empty" else c.sweep + PIPE_OVERHEAD for k in kinds]
+        want = [EMPTY_BUSY if k == "empty" else c.dense for k in kinds]
         assert c.busy == want, f"#{c.i} (skip {c.skip}): busy {c.busy}, want {want}"
         # open_o (row-overlap progress) stays low for an empty channel: an overlap consumer
         # must not start on it before its close
@@ -299,12 +352,9 @@ async def conv_skip_edges(dut):
     await tb.all([c.run(ch) for c, ch in zip(tb.convs, chains)])
     for c, chans in zip(tb.convs, chains):
         # a stalled record adds its stall cycles: compare only the stall-free lower bound
-        want = [c.busy_want(ch) for ch in chans]
-        assert all(b >= w for b, w in zip(c.busy, want)) and len(c.busy) == len(want), \
-            f"#{c.i} (skip {c.skip}): busy {c.busy}, want >= {want}"
+        c.busy_check(chans, exact=False)
         if c.skip:
-            dense = c.sweep + PIPE_OVERHEAD
-            assert c.busy[0] < dense and c.busy[-1] == want[-1], \
+            assert c.busy[0] < c.dense and c.busy[-1] == EMPTY_BUSY, \
                 f"#{c.i}: skip did not shorten the sweep: {c.busy}"
 
 
@@ -406,11 +456,14 @@ async def conv_overlap_rows(dut):
         # sample rd/addr/rows in the cycle of the read (before the edge that takes it)
         g = c.g
         rd, addr, rows = (getattr(dut, f"{n}_{c.i}") for n in ("c_rd", "c_addr", "ch_rows"))
-        oob = getattr(dut, f"u_conv_{c.i}").oob0        # a neighbour outside the grid: the
-        while True:                                     # address wraps, its data is unused
+        # u_sync_conv: oob0, a neighbour outside the grid (the address wraps, its data is
+        # unused); u_proj_conv reads only the cell it projects
+        oob = None if c.proj else getattr(dut, f"u_conv_{c.i}").oob0
+        while True:
             await FE(tb.clk)
             await ReadOnly()
-            if int(rd.value) and not int(oob.value) and int(addr.value) // g >= int(rows.value):
+            if int(rd.value) and not (oob is not None and int(oob.value)) and \
+                    int(addr.value) // g >= int(rows.value):
                 errors.append((c.i, get_sim_time("ns"), int(addr.value) // g,
                                int(rows.value)))
                 if os.environ.get("EFGCN_CONV_DEBUG"):
@@ -460,7 +513,7 @@ async def conv_bench(dut):
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"
 RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.sv",
-             "u_sync_conv.sv"]
+             "u_sync_conv.sv", "u_proj_conv.sv"]
 
 # (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
 # divides a dim of 8 or 16, every layer, 8- and 6-bit; skip = 1: the SKIP (-skip) sweep,
@@ -487,20 +540,24 @@ SETS = {
                 ("tiny-64", 3, 4, 0, 0, 0), ("tiny-32", 4, 2, 2, 0, 0)],
     "overlap": [("tiny-32", 3, 2, 0, 1), ("tiny-64", 4, 4, 1, 1), ("tiny-32", 5, 1, 1, 1),
                 ("tiny-64", 4, 2, 2, 1)],
+    # u_proj_conv (7th field proj = 1): each SKIP level, m = 1..8, overlap, pack = 0, 6-bit
+    "proj": [("tiny-32", 2, 1, 0, 0, 1, 1), ("tiny-64", 3, 4, 1, 0, 1, 1),
+             ("tiny-32", 5, 8, 2, 0, 1, 1), ("tiny-64", 4, 2, 2, 1, 1, 1),
+             ("tiny-32-6bit", 3, 2, 2, 0, 1, 1), ("tiny-64", 5, 1, 0, 1, 0, 1)],
     "one": [("tiny-32", 5, 8)],          # the shortest sweep: the stuck-handshake run
     "small": [("tiny-32", 2, 2), ("tiny-32", 5, 8), ("tiny-32-6bit", 4, 4),
               ("tiny-32", 3, 2, 1, 1), ("tiny-32", 4, 2, 2, 1)],
 }
 
 
-def instances(spec: str) -> list[tuple[str, int, int, int, int, int]]:
+def instances(spec: str) -> list[tuple[str, int, int, int, int, int, int]]:
     """A named set, or a configuration name: its four sync layers with its own m (and its
-    skip_empty schedule)."""
-    if spec in SETS:
-        return [(*t, *(0, 0, 1)[len(t) - 3:]) for t in SETS[spec]]   # skip, overlap, pack
+    schedule)."""
+    if spec in SETS:       # skip, overlap, pack, proj
+        return [(*t, *(0, 0, 1, 0)[len(t) - 3:]) for t in SETS[spec]]
     cfg = make_config(spec)
-    return [(spec, lyr, cfg.m(lyr), cfg.skip_level, int(cfg.overlap and lyr > 2), 1)
-            for lyr in (2, 3, 4, 5)]
+    return [(spec, lyr, cfg.m(lyr), cfg.skip_level, int(cfg.overlap and lyr > 2), 1,
+             int(cfg.project)) for lyr in (2, 3, 4, 5)]
 
 
 def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
@@ -519,21 +576,45 @@ def _ports(i: int, aw: int, wi: int, fo: int) -> list[str]:
             f"output logic overrun_o_{i}", f"output logic [31:0] overrun_cnt_o_{i}"]
 
 
-def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack: int,
-              seed: int) -> str:
-    from efgcn.hwgen import _packed, weight_rom_text
-    cfg, qp = golden_params(config, seed)
+def _rom(config: str, seed: int, name: str, text: str) -> Path:
+    """A ROM file for the m under test (hwgen's format), beside the config's sources."""
+    f = (gen_dir(config, seed) / name).resolve()
+    if not f.exists() or f.read_text() != text:
+        f.write_text(text)
+    return f
+
+
+def _conv_text(i: int, cfg, qp, layer: int, m: int, skip: int, ov: int, pack: int,
+               proj: int, config: str, seed: int) -> str:
+    """The conv instance: u_sync_conv, or (proj) u_proj_conv, with ROM files for this m."""
+    from efgcn.hwgen import _packed, const_rom_text, proj_rom_text, weight_rom_text
     lp = qp.layers[layer - 1]
+    head = (f"    .G({cfg.size(layer)}), .IN_DIM({cfg.in_dim(layer)}), .DIM({cfg.dim(layer)}),\n"
+            f"    .BITS_IN({cfg.bits[layer - 2]}), .BITS({cfg.bits[layer - 1]}), .M({m}),\n"
+            f"    .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),\n"
+            f"    .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), ")
+    if proj:
+        pf = _rom(config, seed, f"conv{layer}_p_m{m}.mem", proj_rom_text(lp, m))
+        cf = _rom(config, seed, f"conv{layer}_c_m{m}.mem",
+                  const_rom_text(lp, m, qp.zp_in(layer), cfg.acc_bits(layer)))
+        return (f"  u_proj_conv #(\n{head}.PFILE(\"{pf}\"), .CFILE(\"{cf}\"),\n"
+                f"    .SKIP({skip}), .OVERLAP(1'b{ov}), .PACK(1'b{pack})) u_conv_{i} (")
+    wf = _rom(config, seed, f"conv{layer}_w_m{m}.mem", weight_rom_text(lp, m))
+    return (f"  u_sync_conv #(\n{head}.POS(18'h{_packed(lp.pos_code, 9):05x}),\n"
+            f"    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE(\"{wf}\"), .SKIP({skip}),\n"
+            f"    .PAIR(1'b{int(neuron_pairs(skip, cfg.dim(layer), m))}),\n"
+            f"    .OVERLAP(1'b{ov}), .PACK(1'b{pack})) u_conv_{i} (")
+
+
+def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack: int,
+              proj: int, seed: int) -> str:
+    cfg, qp = golden_params(config, seed)
     g = cfg.size(layer)
     aw, wi = 2 * (g.bit_length() - 1), 18 + cfg.bits[layer - 2] * cfg.in_dim(layer)
-    # the ROM file is packed for one m: write one for the m under test (hwgen's format)
-    wfile = (gen_dir(config, seed) / f"conv{layer}_w_m{m}.mem").resolve()
-    text = weight_rom_text(lp, m)
-    if not wfile.exists() or wfile.read_text() != text:
-        wfile.write_text(text)
+    conv = _conv_text(i, cfg, qp, layer, m, skip, ov, pack, proj, config, seed)
     return f"""
   // instance {i}: {config} conv{layer}, m = {m}, skip {skip}, overlap {ov}, pack {pack},
-  // pair {int(neuron_pairs(skip, cfg.dim(layer), m))}
+  // pair {int(not proj and neuron_pairs(skip, cfg.dim(layer), m))}, proj {proj}
   logic ch_valid_{i}, ch_first_{i}, ch_empty_{i}, ch_done_{i}, c_rd_{i}, open_{i}, open_first_{i};
   logic [{aw - 1}:0] c_addr_{i};
   logic [{wi - 1}:0] c_cur_{i}, c_prev_{i}, p_rdata_{i};
@@ -549,13 +630,7 @@ def _instance(i: int, config: str, layer: int, m: int, skip: int, ov: int, pack:
     .ch_done_i(ch_done_{i}), .c_rd_i(c_rd_{i}), .c_addr_i(c_addr_{i}), .c_cur_o(c_cur_{i}),
     .c_prev_o(c_prev_{i}), .init_o(init_o_{i}), .init_err_o(init_err_o_{i}),
     .overrun_o(overrun_o_{i}), .overrun_cnt_o(overrun_cnt_o_{i}));
-  u_sync_conv #(.G({g}), .IN_DIM({cfg.in_dim(layer)}), .DIM({cfg.dim(layer)}),
-    .BITS_IN({cfg.bits[layer - 2]}), .BITS({cfg.bits[layer - 1]}), .M({m}),
-    .ACC_W({cfg.acc_bits(layer)}), .MULT(64'd{lp.mult}), .SHIFT({lp.shift}),
-    .ZP_IN({qp.zp_in(layer)}), .ZP({lp.zp_out}), .POS(18'h{_packed(lp.pos_code, 9):05x}),
-    .DTC(18'h{_packed(lp.dt_code, 9):05x}), .WFILE("{wfile}"), .SKIP({skip}),
-    .PAIR(1'b{int(neuron_pairs(skip, cfg.dim(layer), m))}),
-    .OVERLAP(1'b{ov}), .PACK(1'b{pack})) u_conv_{i} (
+{conv}
     .in_rows_i(ch_rows_{i}), .open_o(open_{i}), .open_first_o(open_first_{i}), .rows_o(rows_{i}),
     .clk_i(clk_i), .rst_i(rst_i), .in_valid_i(ch_valid_{i}), .in_first_i(ch_first_{i}),
     .in_empty_i(ch_empty_{i}), .in_done_o(ch_done_{i}), .rd_o(c_rd_{i}), .rd_addr_o(c_addr_{i}), .rd_cur_i(c_cur_{i}),
@@ -572,14 +647,14 @@ def harness(spec: str, seed: int) -> Path:
     instance's configuration and random_params seed) and return its path."""
     insts = instances(spec)
     ports, body = [], []
-    for i, (config, layer, m, skip, ov, pack) in enumerate(insts):
+    for i, (config, layer, m, skip, ov, pack, proj) in enumerate(insts):
         gen_sources(config, seed)                 # weight files (and packages) of the config
         cfg = make_config(config)
         g = cfg.size(layer)
         ports += _ports(i, 2 * (g.bit_length() - 1), 18 + cfg.bits[layer - 2] * cfg.in_dim(layer),
                         cfg.bits[layer - 1] * cfg.dim(layer))
         body.append(f"  logic unused_{i};" + _instance(i, config, layer, m, skip, ov, pack,
-                                                      seed))
+                                                      proj, seed))
     text = "\n".join([
         "// GENERATED by tb/cocotb/test_u_sync_conv.py: feature_mem + u_sync_conv instances",
         "`resetall", "`timescale 1ns / 1ps", "`default_nettype none",
@@ -616,6 +691,7 @@ ICARUS_DEFAULT = "conv_mixed_channels,conv_overrun"
 
 @pytest.mark.parametrize("sim,spec,tests", [
     ("verilator", "default", None),
+    ("verilator", "proj", None),
     pytest.param("verilator", "all", None, marks=pytest.mark.slow),
     pytest.param("icarus", "small", ICARUS_DEFAULT, marks=[pytest.mark.icarus, pytest.mark.slow]),
     pytest.param("icarus", "small", "conv_backpressure,conv_pipeline_channels,conv_overlap_rows",

@@ -24,7 +24,7 @@ def watch_busy(dut, tb) -> dict[int, list[int]]:
     busy = {lyr: [] for lyr in (2, 3, 4, 5)}
 
     async def watch(lyr):
-        sig = dut.g_stage[lyr].u_stage.u_conv.busy_o      # conv<lyr> in efgcn_top's generate
+        sig = dut.g_stage[lyr].u_stage.g_conv.u_conv.busy_o      # conv<lyr> in efgcn_top's generate
         while True:
             await RisingEdge(sig)
             t0 = tb.now()

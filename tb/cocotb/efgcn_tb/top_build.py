@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from efgcn.hw import rtl_files
-from efgcn_tb.channels import gen_dir, gen_sources
+from efgcn_tb.channels import gen_dir, gen_sources, make_config
 from efgcn_tb.runner import SIM_BUILD, TB_DIR, run
 
 
@@ -23,12 +23,12 @@ def build_dir(config: str, sim: str, seed: int = 1, tag: str | None = "",
     """Build (and run) directory of one configuration; the weight files are copied there:
     efgcn_top reads them by the names its package gives (WFILE<l>, efgcn.hwgen.weight_file)
     from the simulator's working directory."""
-    from efgcn.hwgen import weight_file
+    from efgcn.hwgen import rom_files
     name = path or (f"{config}.seed{seed}" + (f"-{tag}" if tag else ""))
     d = SIM_BUILD / "efgcn_top" / sim / name
     d.mkdir(parents=True, exist_ok=True)
-    for i in range(2, 6):
-        src = gen_dir(config, seed) / weight_file(i)
+    for f in rom_files(make_config(config)):
+        src = gen_dir(config, seed) / f
         dst = d / src.name
         if not dst.exists() or dst.read_bytes() != src.read_bytes():
             shutil.copyfile(src, dst)

@@ -59,7 +59,7 @@ async def debug_peek(dut):
     beats = np.concatenate([random_stream(tb.cfg, 200, seed=tb.seed, windows=0.3)[:-1],
                             reset_beat()])
     cocotb.start_soon(tb.send(beats))
-    await RisingEdge(dut.g_stage[2].u_stage.u_conv.busy_o)
+    await RisingEdge(dut.g_stage[2].u_stage.g_conv.u_conv.busy_o)
     paths = os.environ["EFGCN_TOP_PEEK"].split(",")
     await tb.cycles(int(os.environ.get("EFGCN_TOP_PEEK_AT", "0")))
 
