@@ -233,6 +233,16 @@ class Config:
         """Dense sweep of one channel: CC_t = 9 * dim / m * SIZE^2 (paper Eq. 9)."""
         return self.cycles_per_vertex(layer, m) * self.size(layer) ** 2
 
+    def proj_vertex_cycles(self, layer: int) -> int:
+        """u_proj_conv (-proj): cycles per cell and per vertex, 3 * dim / m (PH = 3 phases)."""
+        return 3 * self.dim(layer) // self.m(layer)
+
+    def proj_sweep_cycles(self, layer: int) -> int:
+        """u_proj_conv's dense channel: (SIZE^2 + SIZE + 2) * 3 * dim / m + 12 busy cycles
+        (rtl/sv/u_proj_conv.sv "Cost"; efgcn.cycle_model.proj_busy)."""
+        g = self.size(layer)
+        return (g * g + g + 2) * self.proj_vertex_cycles(layer) + 12
+
     def budget_m(self, layer: int) -> int:
         """Smallest m dividing dim with 9*dim/m*SIZE^2 <= delta_T in cycles."""
         dim = self.dim(layer)
@@ -341,12 +351,15 @@ class Config:
                             "sweep [cyc]": "-", "sweep [us]": "-",
                             "load": f"{self.ii} cyc/event"})
             else:
+                # -proj: u_proj_conv's dense sweep; m is still the paper's budget m
+                cpv, sweep = ((self.proj_vertex_cycles(layer), self.proj_sweep_cycles(layer))
+                              if self.project else
+                              (self.cycles_per_vertex(layer), self.sweep_cycles(layer)))
                 row.update({"dT [us]": f"{float(self.delta_t_us(layer)):g}",
                             "dT [cyc]": self.delta_t_cycles(layer), "m": self.m(layer),
-                            "cyc/vertex": self.cycles_per_vertex(layer),
-                            "sweep [cyc]": self.sweep_cycles(layer),
-                            "sweep [us]": f"{float(self.sweep_us(layer)):g}",
-                            "load": (f"{self.sweep_cycles(layer) / self.delta_t_cycles(layer):.1%}"
+                            "cyc/vertex": cpv, "sweep [cyc]": sweep,
+                            "sweep [us]": f"{sweep * 1e6 / self.clock_hz:g}",
+                            "load": (f"{sweep / self.delta_t_cycles(layer):.1%}"
                                      if self.delta_t_cycles(layer) else "inf")})
             out.append(row)
         return out

@@ -83,6 +83,11 @@ def channel_busy(cfg: Config, layer: int, present: int, items: SweepItems | None
     (`items`: its `sweep_items`, needed for -sparse)."""
     if present == 0:
         return EMPTY_CHANNEL_CYCLES
+    if cfg.project:
+        if cfg.skip_level:
+            raise ValueError(f"{cfg.name}: -proj with skipping needs each channel's adjacency "
+                             "(proj_busy)")
+        return cfg.proj_sweep_cycles(layer)
     per_vertex = cfg.cycles_per_vertex(layer)
     if cfg.skip_offsets:
         if items is None:
@@ -95,6 +100,81 @@ def channel_busy(cfg: Config, layer: int, present: int, items: SweepItems | None
     return per_vertex * cfg.size(layer) ** 2 + 9
 
 
+PROJ_DRAIN = 9      # u_proj_conv: busy cycles after the back engine's last item is issued
+
+
+def proj_busy(g: int, ng: int, skip: int, adj, prev_present=None) -> int:
+    """Busy cycles of u_proj_conv (-proj, PH = 3) on one channel with at least one vertex:
+    the two engines of rtl/sv/u_proj_conv.sv ("Cost", "Coupling") replayed item run by item
+    run, exact for the RTL (test_u_sync_conv asserts it on every channel).
+
+    adj: [g, g] adjacency words of the channel; prev_present: [g, g] bools, the previous
+    channel's vertices (None: a first channel). ng = DIM/M, skip = SKIP (0, 1, 2).
+    The front takes T = 3*ng cycles per cell (1 with SKIP >= 1 for a cell without a vertex
+    in either channel); cell c counts as done 4 cycles after its last item. The back takes,
+    per vertex, 3*ng items (SKIP 0 / 1), ng*(1 + columns dx = -1, +1 with a message) (SKIP 2)
+    or 1 (absent, SKIP >= 1), consecutively, once cells 0 .. min(v + G + 1, G^2 - 1) are
+    done. A front cell of row y >= 3 waits until the back's counters reach row y - 2: one
+    cycle after the back's last item of row y - 3 when that item is a dx = +1 one, else
+    two. Cost: O(G^2) per channel."""
+    a = np.asarray(adj, dtype=np.int64).reshape(-1)
+    n = g * g
+    cur = (a >> ADJ_SELF_BIT) & 1 != 0
+    prev = (np.zeros(n, bool) if prev_present is None
+            else np.asarray(prev_present, bool).reshape(-1))
+    t_cell = 3 * ng
+    side_m = np.zeros(n, bool)
+    side_p = np.zeros(n, bool)
+    for dy in range(3):
+        for dt in (0, 1):
+            side_m |= (a >> (9 * dt + 3 * dy)) & 1 != 0
+            side_p |= (a >> (9 * dt + 3 * dy + 2)) & 1 != 0
+    side_m &= cur
+    side_p &= cur
+    if skip >= 1 and t_cell > 1:
+        d_front = np.where(cur | prev, t_cell, 1)
+    else:
+        d_front = np.full(n, t_cell)
+    if skip == 0:
+        d_back = np.full(n, t_cell)
+        last_k2 = np.ones(n, bool)
+    elif skip == 1:
+        d_back = np.where(cur, t_cell, 1)
+        last_k2 = cur.copy()
+    else:
+        d_back = np.where(cur, ng * (1 + side_m.astype(int) + side_p), 1)
+        last_k2 = side_p
+    d_front, d_back = d_front.tolist(), d_back.tolist()
+    last_k2 = last_k2.tolist()
+    done_t = [0] * n                       # cycle from which front cell c counts as done
+    row_t = [0] * (g + 1)                  # cycle from which the back's row counter >= y
+    t_front, t_back, v_next, last = 0, 0, 0, 0
+
+    def back_upto(v_end: int):
+        nonlocal t_back, v_next, last
+        while v_next < v_end:
+            v = v_next
+            need = min(v + g + 2, n)
+            start = max(t_back, done_t[need - 1])
+            last = start + d_back[v] - 1
+            t_back = last + 1
+            if v % g == g - 1:
+                row_t[v // g + 1] = last + (1 if last_k2[v] else 2)
+            v_next += 1
+
+    for c in range(n):
+        y = c // g
+        if y >= 3:
+            back_upto((y - 2) * g)         # the back's rows <= y - 3
+            start = max(t_front, row_t[y - 2])
+        else:
+            start = t_front
+        t_front = start + d_front[c]
+        done_t[c] = t_front - 1 + 5
+    back_upto(n)
+    return last + PROJ_DRAIN
+
+
 class LatencyModel:
     """Observer of the golden model's synchronous half (pool1 / pool2 channels in the order the
     golden model forms them); collects one `GridTiming` per output grid in `timings`."""
@@ -103,6 +183,9 @@ class LatencyModel:
         if cfg.overlap:
             raise ValueError(f"{cfg.name}: the cycle model covers the paper, -skip and -sparse "
                              "schedules, not -overlap (measure it with the RTL: efgcn sim)")
+        if cfg.project and cfg.skip_level:
+            raise ValueError(f"{cfg.name}: -proj with skipping needs each channel's adjacency; "
+                             "the streaming observer has only vertex counts")
         if cfg.skip_offsets and not items:
             raise ValueError(f"{cfg.name}: -sparse needs each channel's adjacency; the "
                              "streaming observer has only vertex counts (use grid_timing)")

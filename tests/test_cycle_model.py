@@ -138,3 +138,22 @@ def test_sparse_busy_counts_the_needed_offsets():
         cm.channel_busy(cfg, 2, 2)
     with pytest.raises(ValueError, match="grid_timing"):
         cm.LatencyModel(cfg)
+
+
+@pytest.mark.parametrize("name", ["tiny-32-proj", "b-128-100ms-proj", "l-256-50ms-proj"])
+def test_proj_dense_busy(name):
+    """u_proj_conv's replay (proj_busy) on a dense channel equals the configuration's dense
+    sweep (SIZE^2 + SIZE + 2) * 3 * dim / m + 12 at every skip level (every cell and vertex
+    present, every column carries a message), and skipping only ever saves cycles."""
+    cfg = get_config(name)
+    for layer in (2, 3, 4, 5):
+        g, ng = cfg.size(layer), cfg.dim(layer) // cfg.m(layer)
+        full = np.full((g, g), (1 << 18) - 1)
+        want = cfg.proj_sweep_cycles(layer)
+        assert cm.channel_busy(cfg, layer, g * g) == want
+        for skip in (0, 1, 2):
+            assert cm.proj_busy(g, ng, skip, full, np.ones((g, g), bool)) == want
+        one = np.zeros((g, g), np.int64)
+        one[g // 2, g // 2] = 1 << 4
+        assert cm.proj_busy(g, ng, 0, one) == want
+        assert cm.proj_busy(g, ng, 2, one) < cm.proj_busy(g, ng, 1, one) < want

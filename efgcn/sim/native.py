@@ -297,15 +297,23 @@ def layer_busy(cfg, golden_run) -> dict[tuple[int, int], dict[int, int]]:
     counts by efgcn.cycle_model.channel_busy (the exact per-channel count the RTL tests
     assert; with -overlap the same sweep, but its busy window opens on the producer's rows).
     Compare with cfg.delta_t_cycles(layer): above it, the layer falls behind real time."""
-    from efgcn.cycle_model import channel_busy, sweep_items
+    from efgcn.cycle_model import EMPTY_CHANNEL_CYCLES, channel_busy, proj_busy, sweep_items
     cpo = cfg.ticks_per_output // 4                 # pool1 channels per output period
     out: dict[tuple[int, int], dict[int, int]] = {}
     for chans, per, layers in ((golden_run.pool1, cpo, (2, 3)),
                                (golden_run.pool2, cpo // 2, (4, 5))):
-        for c in chans:
+        for i, c in enumerate(chans):
             n = int(np.count_nonzero(c.exists))
             items = sweep_items(c.adj) if cfg.skip_offsets else None
             d = out.setdefault((int(c.seg), int(c.index) // per), {k: 0 for k in (2, 3, 4, 5)})
             for k in layers:
-                d[k] = max(d[k], channel_busy(cfg, k, n, items))
+                if cfg.project:         # u_proj_conv: needs the previous channel's vertices
+                    p = chans[i - 1] if i and chans[i - 1].seg == c.seg and \
+                        chans[i - 1].index == c.index - 1 else None
+                    busy = EMPTY_CHANNEL_CYCLES if n == 0 else proj_busy(
+                        cfg.size(k), cfg.dim(k) // cfg.m(k), cfg.skip_level, c.adj,
+                        None if p is None else p.exists)
+                else:
+                    busy = channel_busy(cfg, k, n, items)
+                d[k] = max(d[k], busy)
     return out

@@ -21,7 +21,7 @@ WINDOW_RATE_HZ = {
     "l-128-100ms": _R03, "l-256-50ms": _R135, "s-128-100ms-6bit": _R06,
     "s-128-100ms-7bit": _R03, "s-128-100ms-m2": _R135, "s-128-100ms-m4": _R06,
     "tiny-32": _R135, "tiny-64": _R03, "b-128-100ms-ii4-skip-overlap": _R135,
-    "tiny-32-sparse-overlap": _R135,
+    "tiny-32-sparse-overlap": _R135, "tiny-32-proj": _R135, "tiny-64-proj-sparse-overlap": _R03,
 }
 
 

@@ -43,6 +43,7 @@ from efgcn_tb.channels import (GEN_ROOT, FmLoader, ProducerPort, channel_words,
                                gen_dir, gen_sources, golden_params, is_first, make_config,
                                params_seed, random_channel, records, sink, wait_value)
 from efgcn.config import neuron_pairs
+from efgcn.cycle_model import proj_busy
 from efgcn_tb.clock import CLK_PERIOD_NS, TB
 from efgcn_tb.scoreboard import Scoreboard
 
@@ -88,7 +89,7 @@ class Conv:
         self.out_stall = self.close_stall = 0.0
         self.out_burst = 0
         self.busy: list[int] = []
-        self._prev_exists: dict[int, np.ndarray] = {}   # proj_items: per channel (expect)
+        self._prev_exists: dict[int, np.ndarray | None] = {}   # per channel (expect)
         self.opened: list[int] = []                 # open_o with each busy_o rise
         self.rises = 0                              # busy_o rising edges (sweep starts)
         self.sig("out_ready_i").value = 1
@@ -105,7 +106,7 @@ class Conv:
 
     def chain_cycles(self, chans) -> int:
         """What a chain of channels should take: writes, then each sweep, stretched."""
-        return int(sum(len(channel_words(ch, self.bits_in)) + (self.busy_want(ch) or self.dense) + 8
+        return int(sum(len(channel_words(ch, self.bits_in)) + (self.dense if self.proj else self.busy_want(ch)) + 8
                        for ch in chans) * self.stall_factor())
 
     def start_monitors(self):
@@ -177,8 +178,9 @@ class Conv:
             return EMPTY_BUSY
         if not self.skip:
             return self.dense
-        if self.proj:
-            return None         # data-dependent (two engines): busy_check bounds it
+        if self.proj:           # data-dependent (two engines): the replay of the schedule
+            return proj_busy(self.g, self.dim // self.m, self.skip, ch.adj,
+                             self.prev_present(ch))
         if self.skip == 1:
             return (self.g ** 2 - present) + self.cpv * present + PIPE_OVERHEAD
         adj = np.asarray(ch.adj).astype(np.int64)
@@ -195,48 +197,22 @@ class Conv:
 
     def busy_check(self, chans, exact: bool = True):
         """busy_o of each channel against busy_want: equal (exact), or at least it (record
-        stalls add cycles). u_proj_conv with SKIP >= 1 is data-dependent: at least the
-        slower engine's items + 9 (drain, done, close) and at most the dense sweep."""
+        stalls add cycles)."""
         assert len(self.busy) == len(chans), f"#{self.i}: {len(self.busy)} sweeps"
         for n, (b, ch) in enumerate(zip(self.busy, chans)):
             want = self.busy_want(ch)
-            if want is None:
-                lo = max(self.proj_items(ch)) + PIPE_OVERHEAD
-                ok = lo <= b <= (self.dense if exact else 10 * self.dense)
-                want = f"{lo}..{self.dense}"
-            else:
-                ok = b == want if exact else b >= want
+            ok = b == want if exact else b >= want
             assert ok, f"#{self.i} (skip {self.skip}) channel {n}: busy {b}, want {want}"
 
-    def proj_items(self, ch) -> tuple[int, int]:
-        """u_proj_conv SKIP >= 1: the (front, back) items of a channel (rtl/sv/u_proj_conv.sv
-        "Cost"): per cell 3*NG with a vertex in either channel (the previous one: not in a
-        first channel), else 1; per vertex 3*NG (SKIP 1) or NG*(1 + columns dx = -1, +1
-        with an adjacency bit of either channel) (SKIP 2), 1 for an absent one."""
-        ng = self.dim // self.m
-        adj = np.asarray(ch.adj).astype(np.int64)
-        cur = (adj & SELF_BIT) != 0
-        prev = self.prev_present(ch)
-        front = int(np.where(cur | prev, 3 * ng, 1).sum())
-        if self.skip == 1:
-            back = int(np.where(cur, 3 * ng, 1).sum())
-        else:
-            side = [np.zeros(adj.shape, bool), np.zeros(adj.shape, bool)]
-            for j, dx in enumerate((0, 2)):
-                for dy in range(3):
-                    for dt in (0, 1):
-                        side[j] |= ((adj >> (9 * dt + 3 * dy + dx)) & 1) != 0
-            back = int(np.where(cur, ng * (1 + side[0].astype(int) + side[1]), 1).sum())
-        return front, back
-
     def prev_present(self, ch):
-        return self._prev_exists.get(id(ch), np.zeros(np.asarray(ch.adj).shape, bool))
+        """The previous channel's vertices as u_proj_conv sees them (None: a first channel)."""
+        return self._prev_exists[id(ch)]
 
     def expect(self, chans, golden_out=None):
         from efgcn.golden.layers import sync_conv
         for n, ch in enumerate(chans):
             first = is_first(chans, n)
-            self._prev_exists[id(ch)] = (np.zeros(np.asarray(ch.adj).shape, bool) if first
+            self._prev_exists[id(ch)] = (None if first
                                          else (np.asarray(chans[n - 1].adj) & SELF_BIT) != 0)
             out = sync_conv(self.lp, self.zp_in, ch, None if first else chans[n - 1])
             if golden_out is not None:        # the pipeline's own result must agree
