@@ -5,7 +5,8 @@ import pytest
 
 from efgcn.config import get_config
 from efgcn.golden.quant import random_params
-from efgcn.hwgen import generate, weight_rom_text
+from efgcn.hwgen import (PROJ_PHASES, const_rom_text, generate, proj_rom_text, rom_files,
+                         weight_rom_text)
 
 
 def _signed(v: int, bits: int) -> int:
@@ -51,6 +52,48 @@ def test_generate_writes_the_rom_for_the_configured_m(tmp_path):
         lp = qp.layers[layer - 1]
         w, b = _decode(text, lp.weight.shape[1], cfg.m(layer))
         assert np.array_equal(w, lp.weight) and np.array_equal(b, lp.bias)
+
+
+@pytest.mark.parametrize("m", [1, 2, 8])
+def test_proj_roms_decode_to_the_parameters(m):
+    """u_proj_conv's ROMs by their documented layout (rtl/sv/u_proj_conv.sv "Weights"): the
+    feature weights per (group, phase), zero past IN_DIM, and per (group, column) the 6
+    message constants of golden message_constants plus the absent cell's -zp_in * sum_f W."""
+    from efgcn.golden.layers import message_constants
+    cfg = get_config("tiny-64")
+    qp = random_params(cfg, 3)
+    lp, zp_in, acc_w = qp.layers[1], qp.zp_in(2), cfg.acc_bits(2)   # conv2: 16 + 3 -> 8
+    d_in = lp.weight.shape[1] - 3
+    tp = -(-d_in // PROJ_PHASES)
+    lines = [int(x, 16) for x in proj_rom_text(lp, m).split()]
+    assert len(lines) == lp.dim // m * PROJ_PHASES
+    for n, word in enumerate(lines):
+        g, p = divmod(n, PROJ_PHASES)
+        for i in range(m):
+            for t in range(tp):
+                f = p * tp + t
+                want = int(lp.weight[g * m + i, f]) if f < d_in else 0
+                assert _signed((word >> (9 * (tp * i + t))) & 0x1FF, 9) == want
+    consts = message_constants(lp)
+    lines = [int(x, 16) for x in const_rom_text(lp, m, zp_in, acc_w).split()]
+    assert len(lines) == lp.dim // m * 3
+    for n, word in enumerate(lines):
+        g, k = divmod(n, 3)
+        dxi = (1, 0, 2)[k]
+        for i in range(m):
+            o = g * m + i
+            got = [_signed((word >> (acc_w * (7 * i + j))) & ((1 << acc_w) - 1), acc_w)
+                   for j in range(7)]
+            assert got[:6] == [int(consts[9 * (j % 2) + 3 * (j // 2) + dxi, o]) for j in range(6)]
+            assert got[6] == -zp_in * int(lp.weight[o, :d_in].sum())
+
+
+def test_generate_writes_the_proj_roms_only_for_proj(tmp_path):
+    for name, n in (("tiny-32", 4), ("tiny-32-proj", 12)):
+        cfg = get_config(name)
+        generate(cfg, tmp_path / name, params=random_params(cfg, 1))
+        assert len(rom_files(cfg)) == n
+        assert sorted(p.name for p in (tmp_path / name).glob("*.mem")) == sorted(rom_files(cfg))
 
 
 # ---- register map (efgcn.regmap -> efgcn_cfg_pkg) -------------------------------------------
