@@ -626,16 +626,23 @@ module u_proj_conv #(
   logic         any2;
   logic [ACC_W*M-1:0] best2;
   assign any2 = (cv2 != '0);
+  // the maximum of the counted candidates as a tree of 3 levels (pairs, then pairs of those)
+  // rather than a chain of 6 compares; no candidate: the most negative value
+  function automatic logic [ACC_W:0] max2(input logic [ACC_W:0] a, input logic [ACC_W:0] b);
+    // {counts, value}: a counted value beats an uncounted one, else the larger
+    if (!b[ACC_W]) return a;
+    if (!a[ACC_W]) return b;
+    return ($signed(b[ACC_W-1:0]) > $signed(a[ACC_W-1:0])) ? b : a;
+  endfunction
+
   for (genvar i = 0; i < M; i++) begin : g_max6
-    always_comb begin
-      logic signed [ACC_W-1:0] b, v;
-      b = {1'b1, {(ACC_W-1){1'b0}}};             // the most negative value
-      for (int j = 0; j < 6; j++) begin
-        v = cd2[ACC_W*(6*i + j) +: ACC_W];
-        if (cv2[j] && v > b) b = v;
-      end
-      best2[ACC_W*i +: ACC_W] = b;
+    logic [ACC_W:0] c [6];
+    logic [ACC_W:0] top;
+    for (genvar j = 0; j < 6; j++) begin : g_c
+      assign c[j] = {cv2[j], cd2[ACC_W*(6*i + j) +: ACC_W]};
     end
+    assign top = max2(max2(max2(c[0], c[1]), max2(c[2], c[3])), max2(c[4], c[5]));
+    assign best2[ACC_W*i +: ACC_W] = top[ACC_W] ? top[ACC_W-1:0] : {1'b1, {(ACC_W-1){1'b0}}};
   end
 
   logic [ACC_W*M-1:0] best3, run_q, fin3;
