@@ -157,3 +157,25 @@ def test_proj_dense_busy(name):
         one[g // 2, g // 2] = 1 << 4
         assert cm.proj_busy(g, ng, 0, one) == want
         assert cm.proj_busy(g, ng, 2, one) < cm.proj_busy(g, ng, 1, one) < want
+
+
+def test_proj_busy_is_monotone():
+    """The worst case of u_proj_conv's skip schedules is the dense channel: on random channels
+    busy(SKIP 2) <= busy(SKIP 1) <= dense, and dropping vertices (of either channel) or
+    adjacency bits never adds cycles (README "Projection": the worst-case column)."""
+    rng = np.random.default_rng(5)
+    for g, ng in ((4, 1), (8, 2), (16, 4)):
+        dense = (g * g + g + 2) * 3 * ng + cm.PROJ_DRAIN + 3
+        for _ in range(20):
+            ex = rng.random((g, g)) < rng.random()
+            bits = (rng.random((g, g, 18)) < rng.random()).astype(np.int64) << np.arange(18)
+            adj = np.where(ex, bits.sum(axis=2) | 16, 0)
+            prev = rng.random((g, g)) < rng.random()
+            b1, b2 = cm.proj_busy(g, ng, 1, adj, prev), cm.proj_busy(g, ng, 2, adj, prev)
+            assert b2 <= b1 <= dense == cm.proj_busy(g, ng, 0, adj, prev)
+            keep = rng.random((g, g)) < 0.7
+            fewer = np.where(keep, adj & rng.integers(0, 1 << 18, (g, g)) | 16, 0)
+            fewer = np.where(ex & keep, fewer, 0)
+            for skip in (1, 2):
+                assert cm.proj_busy(g, ng, skip, fewer, prev & keep) <= \
+                    cm.proj_busy(g, ng, skip, adj, prev)
