@@ -4,8 +4,9 @@
 * latency.png: latency from the last event to the last output beat per preset: ours with the
   paper schedule, -overlap and -skip-overlap on dense input (the worst case), -skip-overlap at
   the three event rates, -sparse-overlap on the bench's dense input (every vertex, not every
-  neighbour offset) and at 1.35 M events/s, next to the paper's PL latency (Table 5) and the
-  0.5× / 0.35× / 0.1× targets.
+  neighbour offset) and at 1.35 M events/s, -proj-skip-overlap dense (the worst case of the
+  projection schedules) and -proj-sparse-overlap at 1.35 M events/s, next to the paper's PL
+  latency (Table 5) and the 0.5× / 0.35× / 0.1× targets.
 * busy.png: sync-conv busy cycles per channel holding a vertex (a full sweep: the worst
   case the budget is for) vs the budget ΔT per layer and preset (load %):
   busy = 9·dim/m·SIZE² + 9 cycles from `Config.sweep_cycles` (the exact count the RTL tests
@@ -32,7 +33,10 @@ SERIES = (("ours, paper schedule", "top", "paper", "dense", "#4c72b0"),
           ("-skip-overlap, 0.3 M ev/s", "lat", "skip-overlap", "0.3", "#f0b27a"),
           ("-skip-overlap, 0.06 M ev/s", "lat", "skip-overlap", "0.06", "#fbe0c3"),
           ("-sparse-overlap, bench dense", "lat", "sparse-overlap", "dense", "#8172b3"),
-          ("-sparse-overlap, 1.35 M ev/s", "lat", "sparse-overlap", "1.35", "#c44e52"))
+          ("-sparse-overlap, 1.35 M ev/s", "lat", "sparse-overlap", "1.35", "#c44e52"),
+          ("-proj-skip-overlap, dense (-proj's worst case)", "lat", "proj-skip-overlap", "dense",
+           "#64b5cd"),
+          ("-proj-sparse-overlap, 1.35 M ev/s", "lat", "proj-sparse-overlap", "1.35", "#1f5f7a"))
 
 
 _LABEL_BOX = dict(facecolor="white", edgecolor="none", pad=0.8)
@@ -114,7 +118,7 @@ def plot_latency(top: dict, lat: dict, paper: dict, out, dpi: int = 130) -> Path
             ax.text(x, v * 1.06, f"{_ms(v)}{ratio}", ha="center", va="bottom", fontsize=7,
                     rotation=90, bbox=_LABEL_BOX, zorder=5)
     ax.set_yscale("log")
-    ax.set_ylim(0.05, 40)
+    ax.set_ylim(0.05, 90)   # room above the bars for the legend
     ax.set_xticks(range(len(groups)), [g[0] for g in groups])
     ax.set_xlabel("preset")
     ax.set_ylabel("latency, last event → last output beat [ms] (log scale)")

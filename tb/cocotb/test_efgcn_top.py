@@ -569,12 +569,15 @@ def test_efgcn_top_tiny(config):
 
 
 # The schedules run with EFGCN_LONG under cocotb: each is in the u_sync_conv module set, and
-# the default suite runs whole windows natively of tiny-32-sparse-overlap and
-# b-128-100ms-ii4-skip-overlap (tests/test_native_regression.py).
+# the default suite runs whole windows natively of tiny-32-sparse-overlap, tiny-32-proj,
+# tiny-64-proj-sparse-overlap and b-128-100ms-ii4-skip-overlap
+# (tests/test_native_regression.py).
 @pytest.mark.parametrize("config", [pytest.param("tiny-32-skip", marks=pytest.mark.slow),
                                     pytest.param("tiny-32-overlap", marks=pytest.mark.slow),
                                     pytest.param("tiny-32-skip-overlap", marks=pytest.mark.slow),
                                     pytest.param("tiny-32-sparse-overlap",
+                                                 marks=pytest.mark.slow),
+                                    pytest.param("tiny-32-proj-sparse-overlap",
                                                  marks=pytest.mark.slow)])
 def test_efgcn_top_schedule(config):
     """The latency schedules (efgcn.config skip_empty / skip_offsets / overlap, suffixes -skip,
