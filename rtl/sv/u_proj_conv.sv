@@ -300,7 +300,7 @@ module u_proj_conv #(
     end
   end
 
-  assign pres1  = {rd_prev_i[4] && !first_q, rd_cur_i[4]};
+  assign pres1  = {rd_prev_i[4], rd_cur_i[4]};   // prev: all-zero in a first channel
   assign f_skip = SKIP_C && fv_q[1] && ff1 && (pres1 == 2'b00);
   assign fw1    = fv_q[1] && !f_skip;
 
