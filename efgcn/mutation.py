@@ -409,6 +409,71 @@ def load_equivalent(root: Path) -> dict[str, str]:
     return out
 
 
+# ---- targeted mutants (hand-made, one per design decision) --------------------------------
+TARGETED_FILE = Path("tb") / "mutation_targeted.toml"
+TARGETED_BEGIN = "<!-- mutation-targeted:begin -->"
+TARGETED_END = "<!-- mutation-targeted:end -->"
+
+
+def load_targeted(root: Path) -> list[dict]:
+    """tb/mutation_targeted.toml: [[mutant]] file (in rtl/sv), name (the decision broken),
+    before (a fragment that occurs exactly once in the file) and after."""
+    path = root / TARGETED_FILE
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    out = data.get("mutant", [])
+    for e in out:
+        if not all(isinstance(e.get(k), str) for k in ("file", "name", "before", "after")):
+            raise ValueError(f"{path}: every [[mutant]] needs strings 'file', 'name', "
+                             "'before' and 'after'")
+    return out
+
+
+def targeted(repo: Path, scratch: Path, out_json: Path, python: str = sys.executable,
+             log=print, fresh: bool = True) -> dict:
+    """Run every targeted mutant on the tests that own its file (fast, then strong if it
+    survived); the results are rewritten to out_json after every mutant."""
+    if fresh:
+        prepare_scratch(repo, scratch)
+    tmap = load_map(scratch)
+    rev = subprocess.run(["git", "-C", str(scratch), "rev-parse", "--short", "HEAD"],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    result = {"commit": rev, "mutants": []}
+    for t in load_targeted(scratch):
+        path = scratch / RTL / t["file"]
+        original = path.read_text()
+        n = original.count(t["before"])
+        if n != 1:
+            raise ValueError(f"{TARGETED_FILE}: {t['name']!r}: the 'before' fragment occurs "
+                             f"{n} times in {t['file']} (must be once)")
+        try:
+            path.write_text(original.replace(t["before"], t["after"]))
+            o = run_tests(scratch, tmap[t["file"]]["fast"], timeout=1800, python=python)
+            if o.status == "survived" and tmap[t["file"]].get("strong"):
+                o = run_tests(scratch, tmap[t["file"]]["strong"], timeout=3600, python=python)
+                o.stage = "strong"
+        finally:
+            path.write_text(original)
+        result["mutants"].append(t | dataclasses.asdict(o) | {"seconds": round(o.seconds, 1)})
+        out_json.parent.mkdir(parents=True, exist_ok=True)
+        out_json.write_text(json.dumps(result, indent=1) + "\n")
+        log(f"  {t['file']}: {t['name']}: {o.status} {o.by} ({o.seconds:.0f} s)")
+    return result
+
+
+def targeted_markdown(result: dict) -> str:
+    killed = sum(m["status"] in ("killed", "timeout") for m in result["mutants"])
+    out = [f"Commit {result['commit']}: {killed} of {len(result['mutants'])} killed.", "",
+           "| file | decision broken | mutation | result |", "| --- | --- | --- | --- |"]
+    for m in result["mutants"]:
+        res = "**survived**" if m["status"] == "survived" else (
+            "does not build" if m["status"] == "stillborn" else f"killed by {m['by']}")
+        mut = f"`{m['before']}` → `{m['after']}`" if m["after"] else f"drop `{m['before']}`"
+        out.append(f"| {m['file']} | {m['name']} | {mut.replace('|', '/')} | "
+                   f"{res.replace('|', '/')} |")
+    return "\n".join(out) + "\n"
+
+
 def update_doc(doc: Path, table: str, begin: str = DOC_BEGIN, end: str = DOC_END) -> None:
     """Replace the generated table between the markers in doc (they must be there)."""
     text = doc.read_text()

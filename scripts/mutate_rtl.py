@@ -5,6 +5,7 @@ tests that own the file (tb/rtl_tests.toml) run on it; JSON + markdown table out
     python scripts/mutate_rtl.py [--files u_sync_pool.sv,...] [--per-file 6] [--seed 1]
         [--scratch /tmp/efgcn-mutation/repo] [--json docs/results/mutation.json]
         [--doc docs/verification.md] [--no-refresh] [--report-only]
+    python scripts/mutate_rtl.py --targeted     # tb/mutation_targeted.toml, hand-made ones
 
 The scratch clone is made (or refreshed) from this checkout's HEAD: commit first. Results are
 saved after every mutant; a rerun with the same --json skips the mutants already there.
@@ -37,8 +38,26 @@ def main() -> int:
     p.add_argument("--no-refresh", action="store_true",
                    help="use the scratch clone as it is (no fetch of HEAD)")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--targeted", action="store_true",
+                   help="run tb/mutation_targeted.toml's hand-made mutants instead")
+    p.add_argument("--targeted-json",
+                   default=str(ROOT / "docs" / "results" / "mutation_targeted.json"))
     a = p.parse_args()
     out = Path(a.json)
+    if a.targeted:
+        try:
+            res = mutation.targeted(ROOT, Path(a.scratch), Path(a.targeted_json),
+                                    python=sys.executable, fresh=not a.no_refresh,
+                                    log=lambda s: print(s, flush=True))
+            mutation.update_doc(Path(a.doc), mutation.targeted_markdown(res),
+                                mutation.TARGETED_BEGIN, mutation.TARGETED_END)
+        except (ValueError, RuntimeError, OSError) as e:
+            print(f"mutate_rtl: error: {e}", file=sys.stderr)
+            return 1
+        left = [m["name"] for m in res["mutants"] if m["status"] == "survived"]
+        print(f"{len(res['mutants']) - len(left)} of {len(res['mutants'])} targeted mutants "
+              f"killed" + (f"; survived: {', '.join(left)}" if left else ""))
+        return 0
     try:
         if not a.report_only:
             files = [f.strip() for f in a.files.split(",") if f.strip()] or None
