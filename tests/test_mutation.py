@@ -108,3 +108,23 @@ def test_the_recorded_campaign_is_the_documented_one():
     assert not unargued, f"survivors neither killed nor argued: {unargued}"
     survivors = {m["key"] for m in result["mutants"] if m["status"] == "survived"}
     assert set(equivalent) <= survivors, f"arguments for no survivor: {set(equivalent) - survivors}"
+
+
+def test_targeted_mutants_apply_and_are_recorded():
+    """Every hand-made mutant of tb/mutation_targeted.toml still applies to the RTL (its
+    fragment occurs exactly once), the recorded run (docs/results/mutation_targeted.json)
+    holds exactly those mutants with every one killed, and docs/verification.md carries its
+    table."""
+    targets = mutation.load_targeted(ROOT)
+    assert targets
+    for t in targets:
+        text = (ROOT / mutation.RTL / t["file"]).read_text()
+        assert text.count(t["before"]) == 1, (t["name"], text.count(t["before"]))
+    rec = json.loads((ROOT / "docs" / "results" / "mutation_targeted.json").read_text())
+    assert [(m["file"], m["before"], m["after"]) for m in rec["mutants"]] == \
+        [(t["file"], t["before"], t["after"]) for t in targets]
+    assert all(m["status"] == "killed" for m in rec["mutants"]), \
+        [m["name"] for m in rec["mutants"] if m["status"] != "killed"]
+    doc = (ROOT / "docs" / "verification.md").read_text()
+    table = mutation.targeted_markdown(rec)
+    assert mutation.TARGETED_BEGIN + "\n" + table + mutation.TARGETED_END in doc

@@ -608,6 +608,7 @@ def test_efgcn_top_cadence(config):
     "s-256-50ms-skip-overlap",          # 94 % load, paper
     "l-128-100ms-sparse-overlap",       # conv3 94 % load, every skip
     "l-128-100ms-overlap",              # conv3 94 % load
+    "l-128-100ms-proj-sparse-overlap",  # u_proj_conv, every skip (conv3 34 % load)
 ])
 def test_efgcn_top_dense_budget(config):
     """Worst case of the latency schedules in steady state: every pool1 cell hit in every
