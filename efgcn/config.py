@@ -432,8 +432,8 @@ def _modified_preset(base: str, name: str) -> Config:
 
 def get_config(name: str, allow_overload: bool = False) -> Config:
     """A preset by name, or any `<s|b|l>-<beta>-<window>ms[-<b>bit][-m<k>]` spelled the same way,
-    either followed by schedule suffixes `-ii<N>`, `-skip`, `-sparse`, `-overlap` (e.g.
-    `tiny-32-ii4`, `b-128-100ms-skip-overlap`, `b-128-100ms-sparse-overlap`). Raises
+    either followed by schedule suffixes `-ii<N>`, `-skip`, `-sparse`, `-overlap`, `-proj` (e.g.
+    `tiny-32-ii4`, `b-128-100ms-skip-overlap`, `b-128-100ms-proj-sparse-overlap`). Raises
     ConfigError for a configuration the RTL cannot build
     or whose sync convs cannot keep up (`allow_overload=True` accepts the latter; see
     `Config.overloads()`). Any other preset takes the same `-<b>bit` and `-m<k>` (or
