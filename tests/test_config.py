@@ -237,6 +237,7 @@ FATALS = {
     "u_sc_mac.sv": ["derived", "config"],
     "u_sync_conv.sv": ["config", "config", "config", "bundle", "config", "bundle",
                        "derived"],  # SKIP; PAIR from neuron_pairs
+    "u_conv_record.sv": ["derived"],                              # FQ = the conv's group bits
     "u_proj_conv.sv": ["config", "config", "config", "bundle", "config", "derived",
                        "derived"],  # PH = hwgen.PROJ_PHASES; ACC_W = acc_bits > projections
     "u_sync_pool.sv": ["config", "config", "local"],

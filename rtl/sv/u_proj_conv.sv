@@ -66,7 +66,8 @@
 // until the ring is full (the row rule above), so nothing is lost and the order is kept.
 // Channel handshakes, row overlap (open_o, rows_o; OVERLAP = 1: a cell of row y is read
 // only while in_rows_i >= y + 1) and the empty-channel shortcut (EMPTY_BUSY = 2 cycles) are
-// those of u_sync_conv.
+// those of u_sync_conv: the same u_conv_chan (handshakes) and u_conv_record (record register,
+// rows_o).
 `resetall
 `timescale 1ns / 1ps
 `default_nettype none
@@ -141,7 +142,6 @@ module u_proj_conv #(
   localparam logic [CNW-1:0] NCELL = CNW'(G * G);
   localparam logic signed [9:0] ZPI = 10'(ZP_IN);
   localparam logic [BITS-1:0]   ZPO = BITS'(ZP);
-  localparam logic [1:0] S_IDLE = 2'd0, S_RUN = 2'd1, S_DRAIN = 2'd2, S_CLOSE = 2'd3;
   localparam bit SKIP_C = (SKIP >= 1);           // absent cells / vertices: 1 cycle
   localparam bit SKIP_K = (SKIP >= 2);           // columns without a message: not swept
 
@@ -171,37 +171,29 @@ module u_proj_conv #(
   initial $readmemh(CFILE, crom);
 
   // ---- channel control ---------------------------------------------------------------------
-  logic [1:0] state_q, state_d;
-  logic       first_q, empty_q, en, pipe_empty;
-  logic       fend_q, bend_q, b_last, b_end_skip;
+  logic idle, run, first_q, empty_q, en, pipe_empty;
+  logic fend_q, bend_q, b_last, b_end_skip;
 
-  always_comb begin
-    state_d = state_q;
-    unique case (state_q)
-      S_IDLE:  if (in_valid_i) state_d = in_empty_i ? S_DRAIN : S_RUN;
-      S_RUN:   if (b_last || b_end_skip) state_d = S_DRAIN;
-      S_DRAIN: if (pipe_empty) state_d = S_CLOSE;
-      default: if (close_ready_i) state_d = S_IDLE;
-    endcase
-  end
+  u_conv_chan u_chan (
+    .clk_i         (clk_i),
+    .rst_i         (rst_i),
+    .in_valid_i    (in_valid_i),
+    .in_first_i    (in_first_i),
+    .in_empty_i    (in_empty_i),
+    .end_i         (b_last || b_end_skip),
+    .pipe_empty_i  (pipe_empty),
+    .close_ready_i (close_ready_i),
+    .idle_o        (idle),
+    .sweep_o       (run),
+    .first_o       (first_q),
+    .empty_o       (empty_q),
+    .in_done_o     (in_done_o),
+    .close_valid_o (close_valid_o),
+    .busy_o        (busy_o),
+    .open_o        (open_o)
+  );
 
-  always_ff @(posedge clk_i) begin
-    if (rst_i) state_q <= S_IDLE;
-    else       state_q <= state_d;
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE) begin
-      first_q <= in_first_i;
-      empty_q <= in_valid_i && in_empty_i;
-    end
-  end
-
-  assign in_done_o     = (state_q == S_DRAIN) && pipe_empty;
-  assign close_valid_o = (state_q == S_CLOSE);
   assign close_first_o = first_q;
-  assign busy_o        = (state_q != S_IDLE);
-  assign open_o        = (state_q != S_IDLE) && !empty_q;
   assign open_first_o  = first_q;
 
   // ---- front: issue ------------------------------------------------------------------------
@@ -236,7 +228,7 @@ module u_proj_conv #(
   // of the input channel is complete; the cell's other items follow unconditionally
   assign f_lead_ok  = bend_q || ({1'b0, fyi} <= {1'b0, by_q} + (LG+1)'(2));
   assign f_rows_ok  = !OVERLAP || (in_rows_i > RW'(fyi));
-  assign f_issue    = (state_q == S_RUN) && !fend_q && !f_skip_end &&
+  assign f_issue    = run && !fend_q && !f_skip_end &&
                       (!f_first || (f_lead_ok && f_rows_ok));
   assign f_last     = (fgi == GMAX) && (fpi == PMAX) && (fxi == XMAX) && (fyi == XMAX);
 
@@ -244,7 +236,7 @@ module u_proj_conv #(
   assign rd_addr_o = {fyi, fxi};
 
   always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE) begin
+    if (idle) begin
       fx_q <= '0;
       fy_q <= '0;
       fg_q <= '0;
@@ -272,7 +264,7 @@ module u_proj_conv #(
   end
 
   always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE)              fend_q <= 1'b0;
+    if (idle)                                    fend_q <= 1'b0;
     else if ((f_issue && f_last) || f_skip_end) fend_q <= 1'b1;
   end
 
@@ -390,7 +382,7 @@ module u_proj_conv #(
   end
 
   always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE) fdone_q <= '0;
+    if (idle)         fdone_q <= '0;
     else if (fd_p[4])      fdone_q <= fdone_q + CNW'(1);
   end
 
@@ -430,7 +422,6 @@ module u_proj_conv #(
   logic [GW-1:0] bg_q, bgi;
   logic [1:0]    bk_q, bki;
   logic [6:1]    bv_q;                           // 6: the record stage (out_valid_o)
-  logic          out_v_q;
   logic          b_skip, b_adv, b_ready, b_issue, b_le;
   logic [17:0]   badj_q, badjc;
   logic          need_m, need_p;                 // columns dx = -1 / +1 carry a message
@@ -485,11 +476,11 @@ module u_proj_conv #(
   // the last item of its group: k = 2, or (SKIP = 2) no column with a message after it (a
   // centre item is decided at stage b1, from the vertex's word)
   assign b_le       = SKIP_K ? ((bki == 2'd2) || (bki == 2'd1 && !need_p)) : (bki == 2'd2);
-  assign b_end_skip = (state_q == S_RUN) && !bend_q && b_adv && en &&
+  assign b_end_skip = run && !bend_q && b_adv && en &&
                       (bx_q == XMAX) && (by_qq == XMAX);
-  assign en         = !out_v_q || out_ready_i;
+  assign en         = !out_valid_o || out_ready_i;
   assign b_ready    = fdone_q >= bneed;
-  assign b_issue    = (state_q == S_RUN) && !bend_q && en && !b_end_skip && b_ready &&
+  assign b_issue    = run && !bend_q && en && !b_end_skip && b_ready &&
                       !(b_adv && (bx_q == XMAX) && (by_qq == XMAX));
   assign b_last     = b_issue && b_le && (bgi == GMAX) && (bxi == XMAX) && (byi == XMAX);
   assign b_rd       = b_issue;
@@ -497,12 +488,12 @@ module u_proj_conv #(
   assign bgr        = bgi;
 
   always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE)  bend_q <= 1'b0;
+    if (idle)                      bend_q <= 1'b0;
     else if (b_last || b_end_skip) bend_q <= 1'b1;
   end
 
   always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE) begin
+    if (idle) begin
       bx_q  <= '0;
       by_qq <= '0;
       bg_q  <= '0;
@@ -677,65 +668,28 @@ module u_proj_conv #(
     if (en && bv_q[3]) run_q <= fin3;
   end
 
-  logic [FW-1:0] rec_feat;
-  logic          rec_go;
+  // the record and the output progress (rows_o: row overlap)
+  u_conv_record #(.G (G), .FW (FW), .FQ (QW), .SKIP_V (SKIP_C)) u_rec (
+    .clk_i       (clk_i),
+    .rst_i       (rst_i),
+    .clear_i     (idle),
+    .full_i      (empty_q && !idle),
+    .step_i      (en && bv_q[5]),
+    .le_i        (ble_p[5]),
+    .lg_i        (blg_p[5]),
+    .fe_i        (bfe_p[5]),
+    .addr_i      (ba5),
+    .adj_i       (bj5),
+    .grp_i       (q5),
+    .out_valid_o (out_valid_o),
+    .out_ready_i (out_ready_i),
+    .out_addr_o  (out_addr_o),
+    .out_adj_o   (out_adj_o),
+    .out_feat_o  (out_feat_o),
+    .rows_o      (rows_o)
+  );
 
-  assign rec_go = en && bv_q[5] && ble_p[5] && blg_p[5] && bj5[4];
-
-  if (NG > 1) begin : g_acc
-    logic [FW-QW-1:0] acc_q;
-    assign rec_feat = {q5, acc_q};
-    always_ff @(posedge clk_i) begin
-      if (en && bv_q[5] && ble_p[5] && !blg_p[5]) acc_q <= rec_feat[FW-1:QW];
-    end
-  end else begin : g_acc1
-    assign rec_feat = q5;
-  end
-
-  logic [AW-1:0] out_addr_q;
-  logic [17:0]   out_adj_q;
-  logic [FW-1:0] out_feat_q;
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i)            out_v_q <= 1'b0;
-    else if (rec_go)      out_v_q <= 1'b1;
-    else if (out_ready_i) out_v_q <= 1'b0;
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (rec_go) begin
-      out_addr_q <= ba5;
-      out_adj_q  <= bj5;
-      out_feat_q <= rec_feat;
-    end
-  end
-
-  assign pipe_empty = (bv_q == '0) && !out_v_q && (fv_q == '0);
-
-  // ---- output progress (row overlap): as u_sync_conv, at stage b5 --------------------------
-  logic [RW-1:0] rows_q;
-  logic          out_eor_q, vend5, rend5, rows_now, rows_hs;
-
-  assign vend5    = (ble_p[5] && blg_p[5]) || (SKIP_C && bfe_p[5] && !bj5[4]);
-  assign rend5    = en && bv_q[5] && vend5 && (ba5[LG-1:0] == XMAX);
-  assign rows_now = rend5 && !bj5[4];
-  assign rows_hs  = out_v_q && out_ready_i && out_eor_q;
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i || state_q == S_IDLE) rows_q <= '0;
-    else                            rows_q <= rows_q + RW'(rows_now) + RW'(rows_hs);
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i)       out_eor_q <= 1'b0;
-    else if (rec_go) out_eor_q <= (ba5[LG-1:0] == XMAX);
-  end
-
-  assign rows_o      = (empty_q && state_q != S_IDLE) ? RW'(G) : rows_q;
-  assign out_valid_o = out_v_q;
-  assign out_addr_o  = out_addr_q;
-  assign out_adj_o   = out_adj_q;
-  assign out_feat_o  = out_feat_q;
+  assign pipe_empty = (bv_q == '0) && !out_valid_o && (fv_q == '0);
 
   logic unused_fd;
   assign unused_fd = ^{bg1, bfe_p[4:2], bfg_p[5], fy4};

@@ -81,7 +81,8 @@
 // Back-pressure: out_valid_o && !out_ready_i freezes the whole pipeline (en low), memory
 // read registers included (rd_o low), so nothing is lost and the order is kept.
 //
-// Channel handshakes: in_valid_i (channel readable) starts a sweep; in_done_o pulses when
+// Channel handshakes (u_conv_chan; the record and rows_o: u_conv_record, both shared with
+// u_proj_conv): in_valid_i (channel readable) starts a sweep; in_done_o pulses when
 // every read of it is done and every result has left the pipeline; then close_valid_o
 // (close_first_o = the input channel's first flag) is held until close_ready_i, after the
 // last record was accepted. Only then is the next input channel taken.
@@ -171,7 +172,6 @@ module u_sync_conv #(
   localparam logic signed [8:0] DTC1 = DTC[17:9];
   localparam logic signed [9:0] ZPI  = 10'(ZP_IN);
   localparam logic [BITS-1:0]   ZPO  = BITS'(ZP);
-  localparam logic [1:0] S_IDLE = 2'd0, S_SWEEP = 2'd1, S_DRAIN = 2'd2, S_CLOSE = 2'd3;
   localparam bit SKIP_V = (SKIP >= 1);           // absent vertices: 1 cycle
   localparam bit SKIP_E = (SKIP >= 2);           // absent offsets: not issued
 
@@ -199,13 +199,12 @@ module u_sync_conv #(
   initial $readmemh(WFILE, wrom);
 
   // ---- control and stage 0 (issue) -----------------------------------------------------------
-  logic [1:0]    state_q, state_d;
+  logic          idle, sweep;                    // u_conv_chan: the channel's state
   logic [LG-1:0] x_q, y_q;
   logic [GW-1:0] g_q;
   logic [3:0]    e_q;
   logic          first_q, empty_q, en, issue, last_issue, pipe_empty;
   logic [7:1]    v_q;                          // stage valid bits (7: record stage)
-  logic          out_v_q;
   // the (v, g, e) issued this cycle: the counters, or with SKIP (skip_v: stage 1 holds the
   // centre read of an absent vertex v, the counters stand at (v, 0, 1)) the next vertex
   logic [LG-1:0] xi, yi;
@@ -286,12 +285,12 @@ module u_sync_conv #(
                              : (ei == 4'd8);
   assign skip_end   = adv_v && (x_q == XMAX) && (y_q == XMAX);    // past the last vertex
 
-  assign en         = !out_v_q || out_ready_i;
+  assign en         = !out_valid_o || out_ready_i;
   // OVERLAP: rows yi-1..yi+1 of the input channel complete (min(yi + 2, G) rows)
   assign rows_ok    = !OVERLAP || (in_rows_i >= ((yi == XMAX) ? RW'(G) : RW'(yi) + RW'(2)));
-  assign issue      = (state_q == S_SWEEP) && en && !skip_end && rows_ok;
+  assign issue      = sweep && en && !skip_end && rows_ok;
   assign last_issue = le_i && (gi == GMAX) && (xi == XMAX) && (yi == XMAX);
-  assign pipe_empty = (v_q == '0) && !out_v_q;
+  assign pipe_empty = (v_q == '0) && !out_valid_o;
 
   // offset e -> adjacency bit k (0..8) of the same channel; dx = k%3 - 1, dy = k/3 - 1
   logic [3:0] k0;
@@ -328,29 +327,31 @@ module u_sync_conv #(
   assign rd_o      = issue;
   assign rd_addr_o = {ny0, nx0};
 
-  always_comb begin
-    state_d = state_q;
-    unique case (state_q)
-      S_IDLE:  if (in_valid_i) state_d = in_empty_i ? S_DRAIN : S_SWEEP;
-      S_SWEEP: if ((issue && last_issue) || skip_end) state_d = S_DRAIN;
-      S_DRAIN: if (pipe_empty) state_d = S_CLOSE;
-      default: if (close_ready_i) state_d = S_IDLE;
-    endcase
-  end
+  u_conv_chan u_chan (
+    .clk_i         (clk_i),
+    .rst_i         (rst_i),
+    .in_valid_i    (in_valid_i),
+    .in_first_i    (in_first_i),
+    .in_empty_i    (in_empty_i),
+    .end_i         ((issue && last_issue) || skip_end),
+    .pipe_empty_i  (pipe_empty),
+    .close_ready_i (close_ready_i),
+    .idle_o        (idle),
+    .sweep_o       (sweep),
+    .first_o       (first_q),
+    .empty_o       (empty_q),
+    .in_done_o     (in_done_o),
+    .close_valid_o (close_valid_o),
+    .busy_o        (busy_o),
+    .open_o        (open_o)
+  );
 
   always_ff @(posedge clk_i) begin
-    if (rst_i) state_q <= S_IDLE;
-    else       state_q <= state_d;
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (state_q == S_IDLE) begin
+    if (idle) begin
       x_q <= '0;
       y_q <= '0;
       g_q <= '0;
       e_q <= '0;
-      first_q <= in_first_i;
-      empty_q <= in_valid_i && in_empty_i;
     end else if (issue) begin                  // advance from the issued (v, g, e)
       x_q <= xi;
       y_q <= yi;
@@ -379,7 +380,7 @@ module u_sync_conv #(
 
   if (PAIR) begin : g_sq
     always_ff @(posedge clk_i) begin
-      if (state_q == S_IDLE)               s_q <= 1'b0;
+      if (idle)                            s_q <= 1'b0;
       else if (issue)                      s_q <= !si;
       // not issued: rows gating (an s = 1 item is never held there: its s = 0 item, same
       // row, was just issued) or the end of the sweep; the counters moved to an s = 0 item
@@ -391,11 +392,7 @@ module u_sync_conv #(
     assign unused_pair = ^{si, full_i};
   end
 
-  assign in_done_o     = (state_q == S_DRAIN) && pipe_empty;
-  assign close_valid_o = (state_q == S_CLOSE);
   assign close_first_o = first_q;
-  assign busy_o        = (state_q != S_IDLE);
-  assign open_o        = (state_q != S_IDLE) && !empty_q;
   assign open_first_o  = first_q;
 
   // ---- stage 1: memory data -> gate bits and input terms ------------------------------------
@@ -638,66 +635,26 @@ module u_sync_conv #(
     if (en && v_q[6]) run_q <= fin;
   end
 
-  logic [FW-1:0] rec_feat;
-  logic          rec_go;
-
-  assign rec_go = en && v_q[6] && le6 && lg6 && adj6[4];
-
-  if (NGI > 1) begin : g_acc
-    logic [FW-FQ-1:0] acc_q;
-    assign rec_feat = {fin, acc_q};
-    always_ff @(posedge clk_i) begin
-      if (en && v_q[6] && le6 && !lg6) acc_q <= rec_feat[FW-1:FQ];
-    end
-  end else begin : g_acc1
-    assign rec_feat = fin;
-  end
-
-  logic [AW-1:0] out_addr_q;
-  logic [17:0]   out_adj_q;
-  logic [FW-1:0] out_feat_q;
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i)                  out_v_q <= 1'b0;
-    else if (rec_go)            out_v_q <= 1'b1;
-    else if (out_ready_i)       out_v_q <= 1'b0;
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (rec_go) begin
-      out_addr_q <= a6;
-      out_adj_q  <= adj6;
-      out_feat_q <= rec_feat;
-    end
-  end
-
-  // ---- output progress: rows whose records have all been accepted --------------------------
-  // Stage 6 sees the last item of every vertex: (e 8, last group), or with SKIP the only
-  // item of an absent vertex. x = G-1 ends a row: done now without a record, else at the
-  // record's handshake (out_eor_q). Any older record is accepted by then (en).
-  logic [RW-1:0] rows_q;
-  logic          out_eor_q, vend6, rend6, rows_now, rows_hs;
-
-  assign vend6    = (le6 && lg6) || (SKIP_V && fe6 && !adj6[4]);
-  assign rend6    = en && v_q[6] && vend6 && (a6[LG-1:0] == XMAX);
-  assign rows_now = rend6 && !adj6[4];
-  assign rows_hs  = out_v_q && out_ready_i && out_eor_q;
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i || state_q == S_IDLE) rows_q <= '0;
-    else                            rows_q <= rows_q + RW'(rows_now) + RW'(rows_hs);
-  end
-
-  always_ff @(posedge clk_i) begin
-    if (rst_i)       out_eor_q <= 1'b0;
-    else if (rec_go) out_eor_q <= (a6[LG-1:0] == XMAX);
-  end
-
-  assign rows_o      = (empty_q && state_q != S_IDLE) ? RW'(G) : rows_q;  // G at the close
-  assign out_valid_o = out_v_q;
-  assign out_addr_o  = out_addr_q;
-  assign out_adj_o   = out_adj_q;
-  assign out_feat_o  = out_feat_q;
+  // the record and the output progress (rows_o: row overlap)
+  u_conv_record #(.G (G), .FW (FW), .FQ (FQ), .SKIP_V (SKIP_V)) u_rec (
+    .clk_i       (clk_i),
+    .rst_i       (rst_i),
+    .clear_i     (idle),
+    .full_i      (empty_q && !idle),
+    .step_i      (en && v_q[6]),
+    .le_i        (le6),
+    .lg_i        (lg6),
+    .fe_i        (fe6),
+    .addr_i      (a6),
+    .adj_i       (adj6),
+    .grp_i       (fin),
+    .out_valid_o (out_valid_o),
+    .out_ready_i (out_ready_i),
+    .out_addr_o  (out_addr_o),
+    .out_adj_o   (out_adj_o),
+    .out_feat_o  (out_feat_o),
+    .rows_o      (rows_o)
+  );
 
 endmodule
 

@@ -489,6 +489,7 @@ async def conv_bench(dut):
 ROOT = Path(__file__).resolve().parents[2]
 RTL = ROOT / "rtl" / "sv"
 RTL_FILES = ["efgcn_ram_dp.sv", "feature_mem.sv", "u_sc_mac.sv", "efgcn_requant.sv",
+             "u_conv_chan.sv", "u_conv_record.sv",
              "u_sync_conv.sv", "u_proj_conv.sv"]
 
 # (config, layer, m[, skip]) side by side in one build: every m in {1, 2, 4, 8, 16} that
