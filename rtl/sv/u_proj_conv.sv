@@ -22,8 +22,8 @@
 //   front (projection): every cell c = y*G + x in row-major order, per cell DIM/M groups g
 //     and per group PH phases p (items (c, g, p)); the first item reads the feature memory
 //     at c (both blocks; the memory holds its read data while rd_o is low, so the cell's
-//     other items read nothing), and writes the cell's presence flags {prev bit 4 (0 in a
-//     first channel), cur adjacency} into the adjacency ring. Each item multiplies TP =
+//     other items read nothing), and writes the cell's presence flags {prev bit 4 (feature_mem:
+//     0 in a first channel), cur adjacency} into the adjacency ring. Each item multiplies TP =
 //     ceil(IN_DIM/PH) feature terms of both channels by M lanes' weights (u_sc_mac, packed:
 //     one 9 x 27 product per term for both channels) and adds them over the PH phases; the
 //     last phase writes the group's projections {prev, cur} into the projection ring.
