@@ -185,7 +185,8 @@ def test_committed_results_hold_the_readme_figures():
     # the 256 presets differ in -sparse-overlap's figures (by < 1 %), so each has its group
     assert list(groups) == ["S-128", "B-128", "L-128", "S-256", "B-256", "L-256"]
     assert groups["B-128"][1][:6] == [4.43, 1.82, 1.82, 0.91, 0.47, 0.21]
-    assert [round(v, 3) for v in groups["B-128"][1][6:]] == [0.237, 0.367]   # README: -sparse
+    # README: -sparse-overlap (bench dense, 1.35 M ev/s), -proj (worst case, 1.35 M ev/s)
+    assert [round(v, 3) for v in groups["B-128"][1][6:]] == [0.237, 0.367, 0.678, 0.349]
     assert groups["L-128"][2] == 7.03 and groups["L-256"][2] == (4.42, 4.43)
     loads = {(r["config"], r["layer"]): round(100 * r["load"], 1) for r in busy_rows()}
     assert max(loads.values()) == 94.4                           # README: worst load 94.4 %
