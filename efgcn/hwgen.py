@@ -185,18 +185,24 @@ def weight_line(weights, bias: int) -> int:
         ((int(bias) & 0xFFFFFFFF) << (W_BITS * len(weights)))
 
 
+def _groups(lp, m: int) -> int:
+    """Output groups DIM/m of a layer (m must divide DIM)."""
+    if m < 1 or lp.dim % m:
+        raise ValueError(f"m = {m} must divide the layer width {lp.dim}")
+    return lp.dim // m
+
+
 def weight_rom_text(lp, m: int) -> str:
     """conv<l>_w.mem as u_sync_conv's ROM holds it: one line per output group g (DIM/m lines),
     neuron g*m + i's weight line (weight_line) at [LW*i +: LW], LW = 9*K + 32. Written
     pre-packed so the RTL only needs a plain $readmemh (yosys-slang cannot evaluate a
     repacking loop in an initial block)."""
-    if m < 1 or lp.dim % m:
-        raise ValueError(f"m = {m} must divide the layer width {lp.dim}")
+    ng = _groups(lp, m)
     k = lp.weight.shape[1]
     lw = W_BITS * k + B_BITS
     digits = (lw * m + 3) // 4
     lines = []
-    for g in range(lp.dim // m):
+    for g in range(ng):
         word = 0
         for i in range(m):
             o = g * m + i
@@ -217,12 +223,6 @@ def proj_weight_file(layer: int) -> str:
 def proj_const_file(layer: int) -> str:
     """u_proj_conv's message-constant ROM of sync conv `layer` (CFILE<layer>)."""
     return f"conv{layer}_c.mem"
-
-
-def _groups(lp, m: int) -> int:
-    if m < 1 or lp.dim % m:
-        raise ValueError(f"m = {m} must divide the layer width {lp.dim}")
-    return lp.dim // m
 
 
 def proj_rom_text(lp, m: int, phases: int = PROJ_PHASES) -> str:

@@ -418,7 +418,7 @@ module u_proj_conv #(
   end
 
   // ---- back: issue ------------------------------------------------------------------------
-  logic [LG-1:0] bx_q, by_qq, bxi, byi;
+  logic [LG-1:0] bx_q, bxi, byi;
   logic [GW-1:0] bg_q, bgi;
   logic [1:0]    bk_q, bki;
   logic [6:1]    bv_q;                           // 6: the record stage (out_valid_o)
@@ -428,8 +428,6 @@ module u_proj_conv #(
   logic          bfe1;                           // stage b1: the vertex's first item
   logic [17:0]   badj1;
   logic [CNW-1:0] bneed;
-
-  assign by_q = by_qq;
 
   function automatic logic col_need(input logic [17:0] adj, input int dxi);
     return adj[4] && (adj[dxi] || adj[3 + dxi] || adj[6 + dxi] ||
@@ -442,7 +440,7 @@ module u_proj_conv #(
 
   always_comb begin
     bxi = bx_q;
-    byi = by_qq;
+    byi = by_q;
     bgi = bg_q;
     bki = bk_q;
     b_adv = b_skip;
@@ -460,7 +458,7 @@ module u_proj_conv #(
     end
     if (b_adv) begin
       bxi = bx_q + LG'(1);
-      byi = (bx_q == XMAX) ? by_qq + LG'(1) : by_qq;
+      byi = (bx_q == XMAX) ? by_q + LG'(1) : by_q;
       bgi = '0;
       bki = '0;
     end
@@ -477,11 +475,11 @@ module u_proj_conv #(
   // centre item is decided at stage b1, from the vertex's word)
   assign b_le       = SKIP_K ? ((bki == 2'd2) || (bki == 2'd1 && !need_p)) : (bki == 2'd2);
   assign b_end_skip = run && !bend_q && b_adv && en &&
-                      (bx_q == XMAX) && (by_qq == XMAX);
+                      (bx_q == XMAX) && (by_q == XMAX);
   assign en         = !out_valid_o || out_ready_i;
   assign b_ready    = fdone_q >= bneed;
   assign b_issue    = run && !bend_q && en && !b_end_skip && b_ready &&
-                      !(b_adv && (bx_q == XMAX) && (by_qq == XMAX));
+                      !(b_adv && (bx_q == XMAX) && (by_q == XMAX));
   assign b_last     = b_issue && b_le && (bgi == GMAX) && (bxi == XMAX) && (byi == XMAX);
   assign b_rd       = b_issue;
   assign bxr        = bxi + ((bki == 2'd1) ? {LG{1'b1}} : (bki == 2'd2) ? LG'(1) : LG'(0));
@@ -495,12 +493,12 @@ module u_proj_conv #(
   always_ff @(posedge clk_i) begin
     if (idle) begin
       bx_q  <= '0;
-      by_qq <= '0;
+      by_q  <= '0;
       bg_q  <= '0;
       bk_q  <= '0;
     end else if (b_issue) begin
       bx_q  <= bxi;
-      by_qq <= byi;
+      by_q  <= byi;
       bg_q  <= bgi;
       bk_q  <= bki + 2'd1;
       if (bki == 2'd2) begin
@@ -509,12 +507,12 @@ module u_proj_conv #(
         if (bgi == GMAX) begin
           bg_q <= '0;
           bx_q <= bxi + LG'(1);
-          if (bxi == XMAX) by_qq <= byi + LG'(1);
+          if (bxi == XMAX) by_q <= byi + LG'(1);
         end
       end
     end else if ((b_skip || SKIP_K) && en) begin // skipped, the next item not issued yet
       bx_q  <= bxi;
-      by_qq <= byi;
+      by_q  <= byi;
       bg_q  <= bgi;
       bk_q  <= bki;
     end
